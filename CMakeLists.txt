@@ -1,0 +1,92 @@
+cmake_minimum_required(VERSION 3.25)
+project(elemental VERSION 0.1.0 DESCRIPTION "ELEMENTAL: VLM-written features + MaxEnt IRL, header-only C++20"
+        LANGUAGES CXX)
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+option(ELEMENTAL_BUILD_TESTS "Build elemental's tests" ${PROJECT_IS_TOP_LEVEL})
+option(ELEMENTAL_BUILD_EXAMPLES "Build the elemental command and examples" ${PROJECT_IS_TOP_LEVEL})
+option(ELEMENTAL_BUILD_BENCHMARKS "Build the Google Benchmark programs" ${PROJECT_IS_TOP_LEVEL})
+option(ELEMENTAL_NATIVE "Compile our own targets with -march=native" ON)
+
+if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  # An -O0 network is ~100x slower; tests and the CLI are always built optimised.
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+find_package(Threads REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+find_package(PkgConfig REQUIRED)
+
+# ---- the framework: one INTERFACE target, nothing pushed onto consumers but include paths and
+# the libraries the core headers need.
+add_library(elemental INTERFACE)
+add_library(elemental::elemental ALIAS elemental)
+target_compile_features(elemental INTERFACE cxx_std_20)
+target_include_directories(elemental INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/elemental-tasks>)
+target_link_libraries(elemental INTERFACE Eigen3::Eigen nlohmann_json::nlohmann_json
+                      OpenSSL::Crypto Threads::Threads ${CMAKE_DL_LIBS})
+target_compile_definitions(elemental INTERFACE
+  $<BUILD_INTERFACE:ELEMENTAL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}">
+  $<INSTALL_INTERFACE:ELEMENTAL_SOURCE_DIR="${CMAKE_INSTALL_FULL_DATADIR}/elemental">)
+
+# Optional components, each a separate INTERFACE target so that a consumer who only uses the IRL
+# math does not link Bullet, OSMesa or curl.
+include(cmake/elemental_deps.cmake)
+add_library(elemental_physics INTERFACE)
+add_library(elemental::physics ALIAS elemental_physics)
+target_link_libraries(elemental_physics INTERFACE elemental PkgConfig::elemental_bullet)
+set_target_properties(elemental_physics PROPERTIES EXPORT_NAME physics)
+
+add_library(elemental_render INTERFACE)
+add_library(elemental::render ALIAS elemental_render)
+target_link_libraries(elemental_render INTERFACE elemental_physics PkgConfig::elemental_osmesa)
+set_target_properties(elemental_render PROPERTIES EXPORT_NAME render)
+
+add_library(elemental_vlm INTERFACE)
+add_library(elemental::vlm ALIAS elemental_vlm)
+target_link_libraries(elemental_vlm INTERFACE elemental CURL::libcurl)
+set_target_properties(elemental_vlm PROPERTIES EXPORT_NAME vlm)
+
+# ---- install / export
+install(TARGETS elemental elemental_physics elemental_render elemental_vlm EXPORT elemental-targets)
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY tasks DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/elemental-tasks)
+install(DIRECTORY tasks prompts DESTINATION ${CMAKE_INSTALL_DATADIR}/elemental OPTIONAL)
+install(EXPORT elemental-targets NAMESPACE elemental:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/elemental)
+configure_package_config_file(cmake/elementalConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/elementalConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/elemental)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/elementalConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/elementalConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/elementalConfigVersion.cmake
+              cmake/elemental_deps.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/elemental)
+
+# ---- our own targets: warnings and -march here only, never on the INTERFACE target.
+function(elemental_own_target tgt)
+  # -Wmaybe-uninitialized: GCC 12 false positives inside Eigen's AVX-512 kernels.
+  target_compile_options(${tgt} PRIVATE -Wall -Wextra -Wpedantic -Wno-unused-parameter -Wno-maybe-uninitialized)
+  if(ELEMENTAL_NATIVE)
+    target_compile_options(${tgt} PRIVATE -march=native)
+  endif()
+endfunction()
+
+if(ELEMENTAL_BUILD_EXAMPLES)
+  add_subdirectory(examples)
+endif()
+if(ELEMENTAL_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(ELEMENTAL_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()

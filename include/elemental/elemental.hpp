@@ -1,0 +1,14 @@
+#pragma once
+/// \file
+/// The umbrella header: everything that does not pull in a heavy third-party library.
+/// Physics (Bullet), rendering (OSMesa) and the HTTP client (curl) have their own headers, which
+/// a translation unit includes only when it uses them: see README.md, "Headers".
+#include <elemental/fwd.hpp>
+#include <elemental/concepts.hpp>
+#include <elemental/sim/task_spec.hpp>
+#include <elemental/sim/vec_env.hpp>
+#include <elemental/util/atomic_file.hpp>
+#include <elemental/util/config.hpp>
+#include <elemental/util/error.hpp>
+#include <elemental/util/rng.hpp>
+#include <elemental/util/thread_team.hpp>

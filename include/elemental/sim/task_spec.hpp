@@ -1,0 +1,95 @@
+#pragma once
+/// \file
+/// The compile-time description of a task: names, dimensions, control rate, the observation
+/// layout (index ranges with their meaning, which the offline feature engineer and the prompts
+/// read), how success is measured and which kind of visual demonstration it gets.
+#include <Eigen/Core>
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace elemental {
+
+/// One named slice obs[begin, end) of the observation vector.
+struct obs_field {
+    std::string name;    ///< snake_case, e.g. "pole_angle"
+    int begin = 0;       ///< first index
+    int end = 0;         ///< one past the last index
+    std::string meaning; ///< units and scaling, as shown to the model
+};
+
+/// How the paper's "task success" is computed from steps (reference/isaacgym_tasks.md).
+enum class success_kind {
+    episode_length, ///< mean length of the episodes that end in a step (Cartpole, BallBalance)
+    mean_per_step,  ///< mean over worlds of a per-step signal (Ant: progress, about m/s)
+};
+
+/// Which visual demonstration a task gets (DESIGN.md, "Demonstrations and pictures").
+enum class visual_demo_kind { superimposed, keyframes };
+
+struct task_spec {
+    std::string name;        ///< as on the command line, e.g. "cartpole"
+    std::string description; ///< the task text given to the model
+    int obs_dim = 0;
+    int act_dim = 0;
+    int max_episode_length = 0; ///< control steps; timeouts end at max_episode_length - 1
+    double control_dt = 0.0;    ///< seconds per control step
+    int substeps = 1;           ///< physics steps per control step
+    std::vector<obs_field> layout;
+    success_kind success = success_kind::episode_length;
+    std::string success_name; ///< e.g. "mean episode length"
+    visual_demo_kind visual = visual_demo_kind::superimposed;
+
+    /// The field that holds index i, or nullptr.
+    [[nodiscard]] const obs_field* field_of(int i) const {
+        for (const auto& f : layout)
+            if (i >= f.begin && i < f.end) return &f;
+        return nullptr;
+    }
+};
+
+/// What one vectorised step returns. Buffers are owned by the environment and reused, so a
+/// step allocates nothing.
+struct step_batch {
+    /// obs_dim x N: what the policy sees next (post-reset for worlds that reset in this step).
+    Eigen::MatrixXf obs;
+    /// obs_dim x N: the state this step reached, before any reset. Rewards and features of a
+    /// step read this one (DESIGN.md: the terminal observation for worlds that reset).
+    Eigen::MatrixXf next_obs;
+    Eigen::VectorXf reward;  ///< the task's ground-truth reward of this step
+    Eigen::VectorXf success; ///< per-world per-step success signal (mean_per_step tasks)
+    std::vector<std::uint8_t> done;    ///< the episode ended in this step (failure or timeout)
+    std::vector<std::uint8_t> timeout; ///< ended by the time limit only (for value bootstrap)
+    std::vector<int> episode_length;   ///< length of the episode that ended (where done)
+    std::int64_t blowups = 0;          ///< physics blow-ups detected and reset so far (cumulative)
+
+    void resize(int obs_dim, int n) {
+        obs.setZero(obs_dim, n);
+        next_obs.setZero(obs_dim, n);
+        reward.setZero(n);
+        success.setZero(n);
+        done.assign(static_cast<std::size_t>(n), 0);
+        timeout.assign(static_cast<std::size_t>(n), 0);
+        episode_length.assign(static_cast<std::size_t>(n), 0);
+    }
+    [[nodiscard]] int size() const { return static_cast<int>(done.size()); }
+};
+
+/// This step's success value as the task defines it, or NaN when the step has none (no episode
+/// ended, for episode-length tasks). Averages over steps skip NaNs.
+inline double step_success(const task_spec& spec, const step_batch& b) {
+    if (spec.success == success_kind::mean_per_step) return static_cast<double>(b.success.mean());
+    double sum = 0;
+    int n = 0;
+    for (int i = 0; i < b.size(); ++i)
+        if (b.done[static_cast<std::size_t>(i)]) {
+            sum += b.episode_length[static_cast<std::size_t>(i)];
+            ++n;
+        }
+    return n ? sum / n : std::numeric_limits<double>::quiet_NaN();
+}
+
+} // namespace elemental

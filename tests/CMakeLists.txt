@@ -1,0 +1,41 @@
+find_package(doctest REQUIRED)
+include(doctest)
+
+# One doctest main (compiled once), one test program per tests/<unit>_test.cpp: a new unit needs
+# no CMake edit, and a unit can be built alone (`cmake --build build --target test_<unit>`).
+add_library(elemental_test_main OBJECT main.cpp)
+target_link_libraries(elemental_test_main PUBLIC doctest::doctest)
+file(GLOB ELEMENTAL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+foreach(src ${ELEMENTAL_TEST_SOURCES})
+  get_filename_component(unit ${src} NAME_WE)
+  string(REGEX REPLACE "_test$" "" unit ${unit})
+  add_executable(test_${unit} ${src} $<TARGET_OBJECTS:elemental_test_main>)
+  target_link_libraries(test_${unit} PRIVATE elemental::elemental elemental::physics elemental::render
+                        elemental::vlm doctest::doctest)
+  target_compile_definitions(test_${unit} PRIVATE
+    ELEMENTAL_TEST_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}"
+    ELEMENTAL_CLI_PATH="$<$<TARGET_EXISTS:elemental_cli>:$<TARGET_FILE:elemental_cli>>")
+  elemental_own_target(test_${unit})
+  if(TARGET elemental_cli)
+    add_dependencies(test_${unit} elemental_cli)
+  endif()
+  doctest_discover_tests(test_${unit} TEST_PREFIX "${unit}: ")
+endforeach()
+
+# Compile-must-fail cases (Eigen's failtest idea): each tests/fail/*.cpp must NOT compile.
+file(GLOB ELEMENTAL_FAIL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fail/*.cpp)
+foreach(src ${ELEMENTAL_FAIL_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(failtest_${name} EXCLUDE_FROM_ALL ${src})
+  target_link_libraries(failtest_${name} PRIVATE elemental::elemental)
+  add_test(NAME failtest.${name}
+           COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target failtest_${name})
+  set_tests_properties(failtest.${name} PROPERTIES WILL_FAIL TRUE)
+endforeach()
+
+# The installed package works for a consumer: install into a scratch prefix, then configure,
+# build and run tests/consumer against it through find_package(elemental).
+add_test(NAME install.find_package
+         COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -DBINARY_DIR=${CMAKE_BINARY_DIR}
+                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_check
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/check.cmake)
