@@ -1,1 +1,23 @@
-int main() { return 0; }
+// The `elemental` command: one subcommand per file under cli/, each registering itself here.
+#include "cli/common.hpp"
+#include "cli/tasks.hpp"
+
+#include <iostream>
+
+int main(int argc, char** argv) {
+    CLI::App app{"elemental: reward functions and policies from demonstrations, a sentence and a VLM"};
+    app.require_subcommand(1);
+    elemental::cli::register_tasks(app);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e);
+    } catch (const elemental::error& e) {
+        std::cerr << "elemental: " << e.what() << "\n";
+        return 2;
+    } catch (const std::exception& e) {
+        std::cerr << "elemental: [elemental.internal] " << e.what() << "\n";
+        return 3;
+    }
+    return 0;
+}
