@@ -31,6 +31,15 @@ foreach(src ${ELEMENTAL_FAIL_SOURCES})
   add_test(NAME failtest.${name}
            COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target failtest_${name})
   set_tests_properties(failtest.${name} PROPERTIES WILL_FAIL TRUE)
+  # ... and fails for the right reason: the sentence the case names in its first line.
+  file(STRINGS ${src} expect REGEX "^// expect: " LIMIT_COUNT 1)
+  if(expect)
+    string(REGEX REPLACE "^// expect: " "" expect "${expect}")
+    add_test(NAME failtest.${name}.message
+             COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target failtest_${name})
+    set_tests_properties(failtest.${name}.message PROPERTIES PASS_REGULAR_EXPRESSION "${expect}"
+                         DEPENDS failtest.${name})
+  endif()
 endforeach()
 
 # The installed package works for a consumer: install into a scratch prefix, then configure,

@@ -143,4 +143,35 @@ concept Reflects = requires(R& r, const draft_context& c, const reflection_conte
 template <class R>
 concept Reflector = Drafts<R> && Reflects<R>;
 
+// ---------------------------------------------------------------------------------------------
+// Entry checks: one static_assert per named piece, so the compiler's message says in a sentence
+// what a type is missing (Eigen's StaticAssert idea). Components call these at their entry.
+// ---------------------------------------------------------------------------------------------
+template <class E>
+constexpr bool check_environment() {
+    static_assert(HasTaskSpec<E>, "elemental: the Environment needs spec() -> const task_spec& and num_envs() -> int (see concepts.hpp)");
+    static_assert(Resettable<E>, "elemental: the Environment needs reset() -> const Eigen::MatrixXf& (obs_dim x N)");
+    static_assert(BatchSteppable<E>, "elemental: the Environment needs step(const Eigen::MatrixXf& actions) -> const step_batch&");
+    static_assert(ShowsObservationSource<E>, "elemental: the Environment needs observation_source() -> std::string_view (the code shown to the VLM)");
+    return true;
+}
+template <class F>
+constexpr bool check_feature_fn() {
+    static_assert(NamesFeatures<F>, "elemental: the FeatureFn needs num_features() -> int and names() -> const std::vector<std::string>&");
+    static_assert(ComputesFeatureBatch<F>, "elemental: the FeatureFn needs compute(const Eigen::MatrixXf& obs, Eigen::MatrixXf& out)");
+    return true;
+}
+template <class P, class E>
+constexpr bool check_policy_optimizer() {
+    static_assert(TrainsOn<P, E>, "elemental: the PolicyOptimizer needs train(env, const reward_fn&, train_budget) -> train_report");
+    static_assert(Acts<P>, "elemental: the PolicyOptimizer needs act(const Eigen::MatrixXf& obs, Eigen::MatrixXf& actions)");
+    return true;
+}
+template <class R>
+constexpr bool check_reflector() {
+    static_assert(Drafts<R>, "elemental: the Reflector needs draft(const draft_context&, int n) -> std::vector<std::string>");
+    static_assert(Reflects<R>, "elemental: the Reflector needs reflect(const draft_context&, const reflection_context&, int n) -> std::vector<std::string>");
+    return true;
+}
+
 } // namespace elemental

@@ -44,6 +44,9 @@ struct cartpole_config {
     double pole_mass = 0.5;
     double pole_length = 1.0;
     bullet_settings physics{};
+    /// Step with bullet_world::step_articulated (nothing in Cartpole collides); false runs the
+    /// full stepSimulation pipeline, which gives the same trajectory ~3x slower.
+    bool contact_free_step = true;
 
     static cartpole_config from_json(const json& j) {
         cartpole_config c;
@@ -64,6 +67,7 @@ struct cartpole_config {
         c.pole_length = r.number("pole_length", c.pole_length, 0.05, 10.0);
         c.physics.gravity_z = r.number("gravity_z", c.physics.gravity_z, -100.0, 100.0);
         c.physics.solver_iterations = r.number("solver_iterations", c.physics.solver_iterations, 1, 1000);
+        c.contact_free_step = r.boolean("contact_free_step", c.contact_free_step);
         r.finish();
         return c;
     }
@@ -140,7 +144,8 @@ public:
         for (int k = 0; k < cfg_.substeps; ++k) {
             body_->clearForcesAndTorques();
             body_->addJointTorque(0, force);
-            world_.step(h);
+            if (cfg_.contact_free_step) world_.step_articulated(h);
+            else world_.step(h);
         }
     }
 

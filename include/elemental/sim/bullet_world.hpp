@@ -92,6 +92,26 @@ public:
     /// One physics step of dt seconds (no Bullet sub-stepping: the task substeps itself).
     void step(double dt) { world_->stepSimulation(dt, 0, dt); }
 
+    /// Contact-free step for worlds whose bodies never touch anything (Cartpole): Bullet's own
+    /// Featherstone articulated-body algorithm on every multibody, gravity included, then the
+    /// position update and the collider transforms, without the collision pipeline, islands and
+    /// constraint solver that `stepSimulation` runs around it. With no contacts and no
+    /// constraints it computes the same numbers (tests/bullet_world_test.cpp checks trajectories
+    /// for equality) at ~1/3 of the cost. Forces added before the call are consumed by it.
+    void step_articulated(double dt) {
+        const btVector3 g = world_->getGravity();
+        for (auto& mb : bodies_) {
+            btMultiBody& b = *mb;
+            if (!b.hasFixedBase()) b.addBaseForce(g * b.getBaseMass());
+            for (int l = 0; l < b.getNumLinks(); ++l) b.addLinkForce(l, g * b.getLinkMass(l));
+            b.computeAccelerationsArticulatedBodyAlgorithmMultiDof(dt, scratch_r_, scratch_v_, scratch_m_, false,
+                                                                   false, false);
+            b.stepPositionsMultiDof(dt);
+            b.clearForcesAndTorques();
+            b.updateCollisionObjectWorldTransforms(scratch_q_, scratch_w_);
+        }
+    }
+
 private:
     std::unique_ptr<btDefaultCollisionConfiguration> collision_config_;
     std::unique_ptr<btCollisionDispatcher> dispatcher_;
@@ -102,6 +122,11 @@ private:
     std::vector<std::unique_ptr<btMultiBody>> bodies_;
     std::vector<std::unique_ptr<btMultiBodyLinkCollider>> colliders_;
     std::vector<std::unique_ptr<btRigidBody>> rigid_;
+    btAlignedObjectArray<btScalar> scratch_r_;
+    btAlignedObjectArray<btVector3> scratch_v_;
+    btAlignedObjectArray<btMatrix3x3> scratch_m_;
+    btAlignedObjectArray<btQuaternion> scratch_q_;
+    btAlignedObjectArray<btVector3> scratch_w_;
 };
 
 } // namespace elemental
