@@ -1,0 +1,122 @@
+#pragma once
+/// \file
+/// Approximate MaxEnt IRL (the paper's Algorithm 1): the reward is linear in the features,
+/// R_theta(s) = theta . phi(s); the gradient is the difference of feature counts between the
+/// demonstrations and the current policy (Eq. 4); it is L1-normalised (Eq. 5), added with step
+/// alpha, and theta is L1-normalised again (Eq. 6). Each normalisation can be switched off for
+/// the paper's ablations. Pure math: no physics, no networks.
+#include <Eigen/Core>
+
+#include <cmath>
+#include <vector>
+
+namespace elemental {
+
+/// How a set of trajectories becomes one feature-count vector.
+enum class feature_count_mode {
+    trajectory_sum, ///< Eq. 4 as written: sum over each trajectory's states, averaged over trajectories
+    step_mean,      ///< mean over all states (insensitive to episode length)
+};
+
+/// Settings of the IRL outer loop (paper, Table of hyperparameters: alpha 1.0, m 5).
+struct irl_options {
+    int iterations = 5;       ///< m
+    double alpha = 1.0;       ///< reward learning rate
+    bool normalize_gradient = true; ///< Eq. 5 (ablation: off)
+    bool normalize_weights = true;  ///< Eq. 6 (ablation: off)
+    feature_count_mode counts = feature_count_mode::trajectory_sum;
+};
+
+/// Feature counts of trajectories given as per-trajectory sums and lengths.
+/// `sums` is num_features x num_trajectories (column j = sum of phi over trajectory j).
+inline Eigen::VectorXd feature_counts(const Eigen::MatrixXd& sums, const std::vector<int>& lengths,
+                                      feature_count_mode mode) {
+    const auto n = sums.cols();
+    if (n == 0) return Eigen::VectorXd::Zero(sums.rows());
+    if (mode == feature_count_mode::trajectory_sum) return sums.rowwise().sum() / static_cast<double>(n);
+    double steps = 0;
+    for (int l : lengths) steps += l;
+    return sums.rowwise().sum() / (steps > 0 ? steps : 1.0);
+}
+
+/// theta = (1/n, ..., 1/n): the paper's initialisation.
+inline Eigen::VectorXd uniform_weights(int n) { return Eigen::VectorXd::Constant(n, n > 0 ? 1.0 / n : 0.0); }
+
+/// Eq. 4: demo counts minus policy counts.
+inline Eigen::VectorXd irl_gradient(const Eigen::VectorXd& demo_counts, const Eigen::VectorXd& policy_counts) {
+    return demo_counts - policy_counts;
+}
+
+/// One IRL update of theta in place: Eq. 5 (grad /= |grad|_1), theta += alpha grad, Eq. 6
+/// (theta /= |theta|_1). A zero gradient or zero theta leaves the normalisation out rather
+/// than dividing by zero. Returns the gradient actually applied.
+inline Eigen::VectorXd irl_update(Eigen::VectorXd& theta, const Eigen::VectorXd& gradient, const irl_options& opt) {
+    Eigen::VectorXd g = gradient;
+    if (opt.normalize_gradient) {
+        const double l1 = g.lpNorm<1>();
+        if (l1 > 0 && std::isfinite(l1)) g /= l1;
+    }
+    theta += opt.alpha * g;
+    if (opt.normalize_weights) {
+        const double l1 = theta.lpNorm<1>();
+        if (l1 > 0 && std::isfinite(l1)) theta /= l1;
+    }
+    return g;
+}
+
+/// Per-world running feature sums that close into per-episode sums when an episode ends; used
+/// for the policy's feature counts, from training rollouts or from dedicated evaluation ones.
+class episode_feature_accumulator {
+public:
+    episode_feature_accumulator() = default;
+    episode_feature_accumulator(int num_features, int num_envs) { reset(num_features, num_envs); }
+
+    void reset(int num_features, int num_envs) {
+        running_.setZero(num_features, num_envs);
+        steps_.assign(static_cast<std::size_t>(num_envs), 0);
+        clear_completed();
+    }
+    void clear_completed() {
+        completed_.clear();
+        lengths_.clear();
+    }
+
+    /// Adds phi (num_features x N) of one step; `done[i]` closes world i's episode after it.
+    template <class DoneVec>
+    void add(const Eigen::MatrixXf& phi, const DoneVec& done) {
+        running_ += phi.cast<double>();
+        for (Eigen::Index i = 0; i < running_.cols(); ++i) {
+            ++steps_[static_cast<std::size_t>(i)];
+            if (done[static_cast<std::size_t>(i)]) {
+                completed_.push_back(running_.col(i));
+                lengths_.push_back(steps_[static_cast<std::size_t>(i)]);
+                running_.col(i).setZero();
+                steps_[static_cast<std::size_t>(i)] = 0;
+            }
+        }
+    }
+
+    [[nodiscard]] int num_completed() const { return static_cast<int>(completed_.size()); }
+    [[nodiscard]] const std::vector<int>& lengths() const { return lengths_; }
+    /// num_features x num_completed: the sums of the completed episodes (the last `max` ones).
+    [[nodiscard]] Eigen::MatrixXd sums(int max = -1) const {
+        const int n = num_completed();
+        const int take = max < 0 ? n : std::min(max, n);
+        Eigen::MatrixXd out(running_.rows(), take);
+        for (int j = 0; j < take; ++j) out.col(j) = completed_[static_cast<std::size_t>(n - take + j)];
+        return out;
+    }
+    [[nodiscard]] std::vector<int> last_lengths(int max = -1) const {
+        const int n = num_completed();
+        const int take = max < 0 ? n : std::min(max, n);
+        return {lengths_.end() - take, lengths_.end()};
+    }
+
+private:
+    Eigen::MatrixXd running_;
+    std::vector<int> steps_;
+    std::vector<Eigen::VectorXd> completed_;
+    std::vector<int> lengths_;
+};
+
+} // namespace elemental
