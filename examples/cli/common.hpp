@@ -2,6 +2,7 @@
 // Shared pieces of the `elemental` command: the task registry (runtime name -> compile-time
 // World type), locating a task's files, and loading its JSON config.
 #include <elemental/elemental.hpp>
+#include <tasks/ant/ant.hpp>
 #include <tasks/cartpole/cartpole.hpp>
 
 #include <CLI/CLI.hpp>
@@ -18,7 +19,7 @@ namespace fs = std::filesystem;
 
 /// Names of the tasks this build knows, in the order `elemental tasks` lists them.
 inline const std::vector<std::string>& task_names() {
-    static const std::vector<std::string> names = {"cartpole"};
+    static const std::vector<std::string> names = {"cartpole", "ant"};
     return names;
 }
 
@@ -26,6 +27,7 @@ inline const std::vector<std::string>& task_names() {
 template <class F>
 decltype(auto) with_task(const std::string& name, F&& f) {
     if (name == "cartpole") return f(std::type_identity<tasks::cartpole>{});
+    if (name == "ant") return f(std::type_identity<tasks::ant>{});
     std::string known;
     for (const auto& n : task_names()) known += (known.empty() ? "" : ", ") + n;
     throw config_error("elemental.config.unknown_task", "unknown task \"" + name + "\" (known: " + known + ")");

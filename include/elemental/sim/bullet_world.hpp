@@ -7,6 +7,7 @@
 /// BT_USE_DOUBLE_PRECISION); the check below catches a translation unit built without it.
 #include <btBulletDynamicsCommon.h>
 #include <BulletDynamics/Featherstone/btMultiBody.h>
+#include <BulletDynamics/Featherstone/btMultiBodyConstraint.h>
 #include <BulletDynamics/Featherstone/btMultiBodyConstraintSolver.h>
 #include <BulletDynamics/Featherstone/btMultiBodyDynamicsWorld.h>
 #include <BulletDynamics/Featherstone/btMultiBodyLinkCollider.h>
@@ -47,6 +48,7 @@ public:
     bullet_world& operator=(const bullet_world&) = delete;
 
     ~bullet_world() {
+        for (auto& c : constraints_) world_->removeMultiBodyConstraint(c.get());
         for (auto& mb : bodies_) world_->removeMultiBody(mb.get());
         for (auto& c : colliders_) world_->removeCollisionObject(c.get());
         for (auto& rb : rigid_) world_->removeRigidBody(rb.get());
@@ -77,6 +79,13 @@ public:
         if (link < 0) mb->setBaseCollider(raw);
         else mb->getLink(link).m_collider = raw;
         colliders_.emplace_back(std::move(c));
+        return raw;
+    }
+    /// Takes ownership of a multibody constraint (joint limit, motor) and adds it to the world.
+    btMultiBodyConstraint* add_constraint(std::unique_ptr<btMultiBodyConstraint> c) {
+        btMultiBodyConstraint* raw = c.get();
+        world_->addMultiBodyConstraint(raw);
+        constraints_.emplace_back(std::move(c));
         return raw;
     }
     btRigidBody* add_static(btCollisionShape* shape, const btTransform& at, int group, int mask) {
@@ -122,6 +131,7 @@ private:
     std::vector<std::unique_ptr<btMultiBody>> bodies_;
     std::vector<std::unique_ptr<btMultiBodyLinkCollider>> colliders_;
     std::vector<std::unique_ptr<btRigidBody>> rigid_;
+    std::vector<std::unique_ptr<btMultiBodyConstraint>> constraints_; ///< destroyed before the bodies they bind
     btAlignedObjectArray<btScalar> scratch_r_;
     btAlignedObjectArray<btVector3> scratch_v_;
     btAlignedObjectArray<btMatrix3x3> scratch_m_;
