@@ -4,3 +4,17 @@ find_package(benchmark REQUIRED)
 add_executable(bench_env env_bench.cpp)
 target_link_libraries(bench_env PRIVATE elemental::physics benchmark::benchmark)
 elemental_own_target(bench_env)
+
+# Ant: Bullet steps/s and its MuJoCo peer (Debian's libmujoco-dev, scripts/install-bench-deps.sh).
+# MuJoCo's CMake package names a qhull include folder Debian does not ship, so the library is
+# located directly; without it bench_ant measures Bullet alone.
+add_executable(bench_ant ant_bench.cpp)
+target_link_libraries(bench_ant PRIVATE elemental::physics benchmark::benchmark)
+find_library(ELEMENTAL_MUJOCO_LIB mujoco)
+find_path(ELEMENTAL_MUJOCO_INCLUDE mujoco/mujoco.h)
+if(ELEMENTAL_MUJOCO_LIB AND ELEMENTAL_MUJOCO_INCLUDE)
+  target_include_directories(bench_ant PRIVATE ${ELEMENTAL_MUJOCO_INCLUDE})
+  target_link_libraries(bench_ant PRIVATE ${ELEMENTAL_MUJOCO_LIB})
+  target_compile_definitions(bench_ant PRIVATE ELEMENTAL_HAVE_MUJOCO=1)
+endif()
+elemental_own_target(bench_ant)
