@@ -1,5 +1,9 @@
 find_package(doctest REQUIRED)
 include(doctest)
+# The VLM client's tests (vlm_*) run a real cpp-httplib server; Debian ships it compiled.
+if(NOT TARGET PkgConfig::elemental_httplib)
+  pkg_check_modules(elemental_httplib REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
+endif()
 
 # One doctest main (compiled once), one test program per tests/<unit>_test.cpp: a new unit needs
 # no CMake edit, and a unit can be built alone (`cmake --build build --target test_<unit>`).
@@ -16,6 +20,9 @@ foreach(src ${ELEMENTAL_TEST_SOURCES})
     ELEMENTAL_TEST_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}"
     ELEMENTAL_CLI_PATH="$<$<TARGET_EXISTS:elemental_cli>:$<TARGET_FILE:elemental_cli>>")
   elemental_own_target(test_${unit})
+  if(unit MATCHES "^vlm_")
+    target_link_libraries(test_${unit} PRIVATE PkgConfig::elemental_httplib)
+  endif()
   if(TARGET elemental_cli)
     add_dependencies(test_${unit} elemental_cli)
   endif()
