@@ -18,3 +18,8 @@ if(ELEMENTAL_MUJOCO_LIB AND ELEMENTAL_MUJOCO_INCLUDE)
   target_compile_definitions(bench_ant PRIVATE ELEMENTAL_HAVE_MUJOCO=1)
 endif()
 elemental_own_target(bench_ant)
+
+# PPO: minibatch update ns/sample and inference ns/observation (peer: ppo_torch_peer.py).
+add_executable(bench_ppo ppo_bench.cpp)
+target_link_libraries(bench_ppo PRIVATE elemental::elemental benchmark::benchmark)
+elemental_own_target(bench_ppo)

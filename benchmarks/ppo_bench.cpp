@@ -1,0 +1,135 @@
+// PPO microbenchmarks (DESIGN.md, "Performance"). What is measured, on ONE thread
+// (Eigen::setNbThreads(1); the update never uses more):
+//
+// - BM_ppo_update/<obs>/<act>: one PPO minibatch update of 4096 samples: actor forward
+//   (obs -> 32 -> 32 -> act, ReLU), critic forward (obs -> 32 -> 32 -> 1), the clipped surrogate,
+//   clipped value, bounds and entropy terms and the KL, backward through both networks,
+//   global gradient-norm clipping and Adam on all parameters. Reported as ns per sample
+//   ("per_sample"). Cases: obs 60 -> act 8 (the size of the Ant task, the figure DESIGN.md compares
+//   with PyTorch 1.13 + OpenBLAS: 503 ns, and a hand-written Eigen probe: 474 ns) and Cartpole's
+//   4 -> 1.
+// - BM_ppo_loss/<obs>/<act>: the same without clipping and Adam (forward, loss, backward).
+// - BM_ppo_act_single/<obs>/<act>: `ppo::act` on one observation (normalisation, actor forward,
+//   clamp), ns per observation; the inference a controller or a demo rollout does per step.
+// - BM_ppo_act_batch/<obs>/<act>: `ppo::act` on 4096 observations, ns per observation.
+//
+// The data are synthetic (normal observations, actions sampled from the policy itself, so the
+// ratios start near 1); the cost does not depend on the values. benchmarks/ppo_torch_peer.py
+// measures the same update in PyTorch. Figures in README.md were taken on the 2-core AMD EPYC
+// (AVX-512) VM the project is developed on.
+#include <elemental/rl/ppo.hpp>
+
+#include <Eigen/Core>
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+
+namespace {
+
+using namespace elemental;
+
+constexpr int batch = 4096;
+
+/// A policy and a minibatch of M samples drawn from it.
+struct fixture {
+    ppo agent;
+    Eigen::MatrixXf obs, actions, mu;
+    Eigen::VectorXf nlp, adv, ret, val, old_log_std;
+
+    fixture(int obs_dim, int act_dim, int m) : agent(obs_dim, act_dim, config(), 7) {
+        rng g(derive_seed(7, 99));
+        obs.resize(obs_dim, m);
+        for (Eigen::Index i = 0; i < obs.size(); ++i) obs.data()[i] = normal(g);
+        mlp::workspace ws;
+        agent.actor().reserve(ws, m);
+        agent.actor().forward(obs, ws);
+        mu = ws.output(m);
+        actions.resize(act_dim, m);
+        nlp.resize(m);
+        for (int i = 0; i < m; ++i) {
+            float sq = 0;
+            for (int j = 0; j < act_dim; ++j) {
+                const float e = normal(g);
+                actions(j, i) = mu(j, i) + e;
+                sq += e * e;
+            }
+            nlp[i] = 0.5f * sq + 0.5f * act_dim * 1.8378770664f;
+        }
+        adv.resize(m);
+        ret.resize(m);
+        val.resize(m);
+        for (int i = 0; i < m; ++i) {
+            adv[i] = normal(g);
+            ret[i] = normal(g);
+            val[i] = ret[i] + 0.1f * normal(g);
+        }
+        old_log_std = agent.log_std();
+    }
+    static ppo_config config() {
+        ppo_config c;
+        c.learning_rate = 1e-5f; // keep the policy near the data over millions of steps
+        return c;
+    }
+    ppo_minibatch minibatch() const { return {obs, actions, mu, nlp, adv, ret, val, old_log_std}; }
+};
+
+void per_sample(benchmark::State& state, int n) {
+    state.counters["per_sample"] =
+        benchmark::Counter(static_cast<double>(n), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+    state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()) * n);
+}
+
+void BM_ppo_update(benchmark::State& state) {
+    Eigen::setNbThreads(1);
+    fixture f(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)), batch);
+    const auto mb = f.minibatch();
+    for (auto _ : state) {
+        auto l = f.agent.update_minibatch(mb);
+        benchmark::DoNotOptimize(l.total);
+    }
+    per_sample(state, batch);
+}
+
+void BM_ppo_loss(benchmark::State& state) {
+    Eigen::setNbThreads(1);
+    fixture f(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)), batch);
+    const auto mb = f.minibatch();
+    for (auto _ : state) {
+        auto l = f.agent.loss_and_gradients(mb);
+        benchmark::DoNotOptimize(l.total);
+    }
+    per_sample(state, batch);
+}
+
+void BM_ppo_act_single(benchmark::State& state) {
+    Eigen::setNbThreads(1);
+    fixture f(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)), 16);
+    Eigen::MatrixXf o = f.obs.leftCols(1), a;
+    for (auto _ : state) {
+        f.agent.act(o, a);
+        benchmark::DoNotOptimize(a.data());
+        benchmark::ClobberMemory();
+    }
+    per_sample(state, 1);
+}
+
+void BM_ppo_act_batch(benchmark::State& state) {
+    Eigen::setNbThreads(1);
+    fixture f(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)), batch);
+    Eigen::MatrixXf a;
+    for (auto _ : state) {
+        f.agent.act(f.obs, a);
+        benchmark::DoNotOptimize(a.data());
+        benchmark::ClobberMemory();
+    }
+    per_sample(state, batch);
+}
+
+} // namespace
+
+BENCHMARK(BM_ppo_update)->ArgNames({"obs", "act"})->Args({60, 8})->Args({4, 1});
+BENCHMARK(BM_ppo_loss)->ArgNames({"obs", "act"})->Args({60, 8})->Args({4, 1});
+BENCHMARK(BM_ppo_act_single)->ArgNames({"obs", "act"})->Args({60, 8})->Args({4, 1});
+BENCHMARK(BM_ppo_act_batch)->ArgNames({"obs", "act"})->Args({60, 8})->Args({4, 1});
+
+BENCHMARK_MAIN();
