@@ -128,8 +128,9 @@ struct draft_context {
 
 /// What the model is shown after an IRL run (paper, Box 2).
 struct reflection_context {
-    std::string best_reply;    ///< the reply whose features were evaluated
-    std::string feedback_text; ///< Box 2 laid out
+    std::string best_reply;    ///< the reply whose features were evaluated (or failed the check)
+    std::string feedback_text; ///< Box 2 laid out, or the repair request with the diagnostic
+    bool repair = false;       ///< true: a re-prompt after a failed check (the paper's "traceback")
 };
 
 template <class R>

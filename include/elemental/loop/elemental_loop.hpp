@@ -1,0 +1,458 @@
+#pragma once
+/// \file
+/// `elemental_loop<Environment, FeatureFn, PolicyOptimizer, Reflector>` (alias `ElementalLoop`):
+/// the paper's three phases (DESIGN.md, "The shape").
+///
+///   phase 1  the Reflector drafts n replies; each is built into a FeatureFn (JIT compile + probe),
+///            re-prompted with the diagnostic up to `max_repairs` times when it is not usable;
+///   phase 2  approximate MaxEnt IRL per usable candidate (Algorithm 1): theta uniform; m times
+///            { k PPO epochs on R(s) = theta . phi(s); policy feature counts; Eq. 4-6 update };
+///   phase 3  Box 2 feedback on the best candidate -> the Reflector -> n new replies.
+///
+/// Every reply, source, diagnostic, weight history and result is written to the run directory
+/// as it is made; a candidate whose result.json exists is never recomputed, and recorded replies
+/// are never asked for again, so `--resume` after a kill gives the same summary.
+#include <elemental/concepts.hpp>
+#include <elemental/eval/rollout.hpp>
+#include <elemental/irl/maxent.hpp>
+#include <elemental/loop/feedback.hpp>
+#include <elemental/loop/run_dir.hpp>
+#include <elemental/util/config.hpp>
+#include <elemental/util/rng.hpp>
+
+#include <Eigen/Core>
+
+#include <chrono>
+#include <functional>
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace elemental {
+
+/// Settings of the loop (paper, hyperparameter table: 3 iterations, 3 samples, m 5, alpha 1).
+struct loop_config {
+    int iterations = 3;
+    int samples = 3;
+    int max_repairs = 3;
+    std::string selection = "demo_match"; ///< or "gt_success" (the oracle EUREKA uses)
+    irl_options irl{};
+    int policy_epochs = 30;               ///< k: PPO epochs per IRL iteration
+    bool counts_from_training = false;    ///< policy counts from the training rollouts (else evaluation rollouts)
+    int train_envs = 512;
+    int eval_envs = 32;
+    int threads = 2;
+    int feedback_steps = 100;             ///< Box 2: means over the policy's last steps of training
+    bool reflection = true;               ///< false: the no-self-reflection ablation (see reflector.hpp)
+    std::uint64_t seed = 42;
+
+    static loop_config from_json(const json& j) {
+        loop_config c;
+        config_reader r(j, "loop");
+        c.iterations = r.number("iterations", c.iterations, 1, 100);
+        c.samples = r.number("samples", c.samples, 1, 64);
+        c.max_repairs = r.number("max_repairs", c.max_repairs, 0, 10);
+        c.selection = r.string("selection", c.selection, {"demo_match", "gt_success"});
+        c.irl.iterations = r.number("irl_iterations", c.irl.iterations, 1, 1000);
+        c.irl.alpha = r.number("alpha", c.irl.alpha, 1e-6, 1e3);
+        c.irl.normalize_gradient = r.boolean("normalize_gradient", c.irl.normalize_gradient);
+        c.irl.normalize_weights = r.boolean("normalize_weights", c.irl.normalize_weights);
+        const auto counts = r.string("feature_counts", "trajectory_sum", {"trajectory_sum", "step_mean"});
+        c.irl.counts = counts == "step_mean" ? feature_count_mode::step_mean : feature_count_mode::trajectory_sum;
+        c.policy_epochs = r.number("policy_epochs", c.policy_epochs, 1, 100000);
+        c.counts_from_training = r.boolean("counts_from_training", c.counts_from_training);
+        c.train_envs = r.number("train_envs", c.train_envs, 1, 65536);
+        c.eval_envs = r.number("eval_envs", c.eval_envs, 1, 65536);
+        c.threads = r.number("threads", c.threads, 1, 256);
+        c.feedback_steps = r.number("feedback_steps", c.feedback_steps, 1, 100000);
+        c.reflection = r.boolean("reflection", c.reflection);
+        c.seed = r.number<std::uint64_t>("seed", c.seed, 0, ~0ull);
+        r.finish();
+        return c;
+    }
+    [[nodiscard]] json to_json() const {
+        return {{"iterations", iterations}, {"samples", samples}, {"max_repairs", max_repairs},
+                {"selection", selection}, {"irl_iterations", irl.iterations}, {"alpha", irl.alpha},
+                {"normalize_gradient", irl.normalize_gradient}, {"normalize_weights", irl.normalize_weights},
+                {"feature_counts", irl.counts == feature_count_mode::step_mean ? "step_mean" : "trajectory_sum"},
+                {"policy_epochs", policy_epochs}, {"counts_from_training", counts_from_training},
+                {"train_envs", train_envs}, {"eval_envs", eval_envs}, {"threads", threads},
+                {"feedback_steps", feedback_steps}, {"reflection", reflection}, {"seed", seed}};
+    }
+};
+
+/// The result of building one reply into features: usable features, or the diagnostic that
+/// goes back to the model.
+template <class F>
+struct feature_build {
+    std::optional<F> features;
+    std::string source;     ///< the extracted source (may be empty when extraction failed)
+    std::string tag;        ///< stable error tag of the diagnostic
+    std::string diagnostic; ///< short text for the re-prompt
+};
+
+/// Demonstration states: one obs_dim x T matrix per trajectory (the states the steps reached).
+struct demo_states {
+    std::vector<Eigen::MatrixXf> trajectories;
+
+    [[nodiscard]] Eigen::MatrixXf all() const {
+        Eigen::Index cols = 0;
+        for (const auto& t : trajectories) cols += t.cols();
+        Eigen::MatrixXf out(trajectories.empty() ? 0 : trajectories[0].rows(), cols);
+        Eigen::Index at = 0;
+        for (const auto& t : trajectories) {
+            out.middleCols(at, t.cols()) = t;
+            at += t.cols();
+        }
+        return out;
+    }
+    [[nodiscard]] double mean_length() const {
+        double s = 0;
+        for (const auto& t : trajectories) s += static_cast<double>(t.cols());
+        return trajectories.empty() ? 0 : s / static_cast<double>(trajectories.size());
+    }
+};
+
+inline json to_json_vec(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
+inline Eigen::VectorXd from_json_vec(const json& j) {
+    const auto v = j.get<std::vector<double>>();
+    return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+}
+/// JSON cannot hold NaN: store it as null, read null back as NaN.
+inline json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+inline double num_from(const json& j) { return j.is_number() ? j.get<double>() : std::numeric_limits<double>::quiet_NaN(); }
+
+template <class Env, class FeatureFn, class PolicyOptimizer, class Reflector>
+class elemental_loop {
+    static_assert(check_environment<Env>());
+    static_assert(check_feature_fn<FeatureFn>());
+    static_assert(check_policy_optimizer<PolicyOptimizer, Env>());
+    static_assert(check_reflector<Reflector>());
+
+public:
+    /// Makes an environment with `num_envs` worlds seeded with `seed`.
+    using env_factory = std::function<std::unique_ptr<Env>(int num_envs, std::uint64_t seed)>;
+    /// Makes a fresh policy optimiser (one per candidate) seeded with `seed`.
+    using optimizer_factory = std::function<PolicyOptimizer(std::uint64_t seed)>;
+    /// Builds a reply into features (never throws for faults of the model's code).
+    using feature_builder = std::function<feature_build<FeatureFn>(const std::string& reply)>;
+    /// Draws a policy's behaviour (PNG bytes); optional.
+    using policy_renderer = std::function<std::string(const act_fn&)>;
+
+    elemental_loop(loop_config cfg, env_factory make_env, optimizer_factory make_optimizer, feature_builder build,
+                   Reflector reflector, draft_context context, demo_states demos, run_dir dir)
+        : cfg_(std::move(cfg)), make_env_(std::move(make_env)), make_optimizer_(std::move(make_optimizer)),
+          build_(std::move(build)), reflector_(std::move(reflector)), ctx_(std::move(context)),
+          demos_(std::move(demos)), dir_(std::move(dir)) {
+        if (demos_.trajectories.empty())
+            throw config_error("elemental.loop.no_demos", "the loop needs at least one demonstration trajectory");
+        observation_stats(demos_.all(), demo_obs_mean_, demo_obs_sd_);
+    }
+
+    [[nodiscard]] Reflector& reflector() { return reflector_; }
+    [[nodiscard]] const loop_config& config() const { return cfg_; }
+    void on_render(policy_renderer r) { render_ = std::move(r); }
+    /// Lines of progress go here (std::cerr by default; nullptr silences them).
+    void set_log(std::ostream* os) { log_ = os; }
+
+    /// Runs (or resumes) the whole protocol; returns the summary also written to summary.json.
+    json run() {
+        json iterations = json::array();
+        std::string best_reply, best_feedback;
+        json best_overall;
+        for (int it = 0; it < cfg_.iterations; ++it) {
+            const std::string idir = "iter_" + std::to_string(it);
+            const auto replies = replies_for(it, best_reply, best_feedback);
+            json cands = json::array();
+            int usable_first = 0, usable = 0;
+            for (int s = 0; s < cfg_.samples; ++s) {
+                json res = candidate(it, s, replies[static_cast<std::size_t>(s)]);
+                if (res.value("usable", false)) ++usable;
+                if (res.value("usable_first_try", false)) ++usable_first;
+                cands.push_back(std::move(res));
+            }
+            // Best of this iteration by the configured selection.
+            int best = -1;
+            for (int s = 0; s < static_cast<int>(cands.size()); ++s)
+                if (cands[static_cast<std::size_t>(s)].value("usable", false) &&
+                    (best < 0 || better(cands[static_cast<std::size_t>(s)], cands[static_cast<std::size_t>(best)])))
+                    best = s;
+            json iter_summary = {{"iteration", it},
+                                 {"candidates", cands},
+                                 {"best_sample", best},
+                                 {"code_execution_rate", static_cast<double>(usable) / cfg_.samples},
+                                 {"code_execution_rate_first_try", static_cast<double>(usable_first) / cfg_.samples}};
+            if (best >= 0) {
+                const json& b = cands[static_cast<std::size_t>(best)];
+                best_reply = dir_.read(idir + "/sample_" + std::to_string(best) + "/reply.txt");
+                best_feedback = dir_.read(idir + "/sample_" + std::to_string(best) + "/feedback.txt");
+                if (best_overall.is_null() || better(b, best_overall)) best_overall = b;
+            }
+            iterations.push_back(iter_summary);
+            dir_.write_json(idir + "/summary.json", iter_summary);
+        }
+        json summary = {{"task", ctx_.spec->name},
+                        {"selection", cfg_.selection},
+                        {"config", cfg_.to_json()},
+                        {"iterations", iterations},
+                        {"best", best_overall},
+                        {"demo_episode_length", demos_.mean_length()}};
+        if (!best_overall.is_null()) {
+            const std::string from = best_overall["dir"].get<std::string>();
+            if (dir_.exists(from + "/policy.json")) dir_.write("policy.json", dir_.read(from + "/policy.json"));
+            if (dir_.exists(from + "/policy.png")) dir_.write("policy.png", dir_.read(from + "/policy.png"));
+        }
+        dir_.write_json("summary.json", summary);
+        return summary;
+    }
+
+private:
+    bool better(const json& a, const json& b) const {
+        if (cfg_.selection == "gt_success") return num_from(a["eval"]["success"]) > num_from(b["eval"]["success"]);
+        return num_from(a["eval"]["demo_match"]) < num_from(b["eval"]["demo_match"]);
+    }
+
+    void log(const std::string& line) {
+        if (log_) *log_ << line << std::endl;
+    }
+
+    /// The n replies of iteration `it`, from the run directory when recorded, else from the Reflector.
+    std::vector<std::string> replies_for(int it, const std::string& best_reply, const std::string& best_feedback) {
+        const std::string file = "iter_" + std::to_string(it) + "/replies.json";
+        if (dir_.exists(file)) {
+            const auto j = dir_.read_json(file);
+            auto v = j.at("replies").get<std::vector<std::string>>();
+            if (static_cast<int>(v.size()) >= cfg_.samples) return v;
+        }
+        std::vector<std::string> v;
+        if (it == 0 || best_reply.empty()) {
+            log("[iteration " + std::to_string(it + 1) + "] drafting " + std::to_string(cfg_.samples) + " feature functions");
+            v = reflector_.draft(ctx_, cfg_.samples);
+        } else {
+            log("[iteration " + std::to_string(it + 1) + "] reflecting on the best candidate");
+            v = reflector_.reflect(ctx_, reflection_context{best_reply, best_feedback, false}, cfg_.samples);
+        }
+        if (static_cast<int>(v.size()) < cfg_.samples)
+            throw vlm_error("elemental.vlm.too_few_replies", "asked for " + std::to_string(cfg_.samples) +
+                                                                 " replies, got " + std::to_string(v.size()));
+        v.resize(static_cast<std::size_t>(cfg_.samples));
+        dir_.write_json(file, {{"replies", v}});
+        return v;
+    }
+
+    /// Builds a reply, re-prompting with the diagnostic up to max_repairs times; records every attempt.
+    std::optional<FeatureFn> build_with_repairs(const std::string& cdir, std::string reply, json& attempts,
+                                                std::string& final_reply) {
+        for (int a = 0; a <= cfg_.max_repairs; ++a) {
+            dir_.write(cdir + "/attempt_" + std::to_string(a) + "/reply.txt", reply);
+            auto b = build_(reply);
+            dir_.write(cdir + "/attempt_" + std::to_string(a) + "/source.cpp", b.source);
+            if (b.features) {
+                attempts.push_back({{"attempt", a}, {"usable", true}});
+                final_reply = reply;
+                return std::move(b.features);
+            }
+            dir_.write(cdir + "/attempt_" + std::to_string(a) + "/diagnostic.txt", "[" + b.tag + "] " + b.diagnostic + "\n");
+            attempts.push_back({{"attempt", a}, {"usable", false}, {"tag", b.tag}, {"diagnostic", b.diagnostic}});
+            log("  attempt " + std::to_string(a + 1) + ": [" + b.tag + "] " + b.diagnostic.substr(0, 200));
+            if (a == cfg_.max_repairs) break;
+            const std::string next_file = cdir + "/attempt_" + std::to_string(a + 1) + "/reply.txt";
+            if (dir_.exists(next_file)) {
+                reply = dir_.read(next_file);
+                continue;
+            }
+            auto fixed = reflector_.reflect(ctx_, reflection_context{reply, repair_text(reflector_prompts(), b.diagnostic), true}, 1);
+            if (fixed.empty()) break;
+            reply = fixed[0];
+        }
+        final_reply = reply;
+        return std::nullopt;
+    }
+
+    const prompt_set& reflector_prompts() {
+        if constexpr (requires { reflector_.prompts(); }) return reflector_.prompts();
+        else if constexpr (requires { reflector_.inner().prompts(); }) return reflector_.inner().prompts();
+        else {
+            static const prompt_set p = prompt_set::load();
+            return p;
+        }
+    }
+
+    /// One candidate: build, IRL, evaluate, feedback. Skipped (loaded) when already completed.
+    json candidate(int it, int s, const std::string& reply) {
+        const std::string cdir = "iter_" + std::to_string(it) + "/sample_" + std::to_string(s);
+        if (dir_.exists(cdir + "/result.json")) {
+            log("[iteration " + std::to_string(it + 1) + " sample " + std::to_string(s + 1) + "] done before, loaded");
+            return dir_.read_json(cdir + "/result.json");
+        }
+        log("[iteration " + std::to_string(it + 1) + " sample " + std::to_string(s + 1) + "] building features");
+        const auto t0 = std::chrono::steady_clock::now();
+        json attempts = json::array();
+        std::string final_reply;
+        auto features = build_with_repairs(cdir, reply, attempts, final_reply);
+        dir_.write(cdir + "/reply.txt", final_reply);
+        json res = {{"iteration", it}, {"sample", s}, {"dir", cdir}, {"attempts", attempts},
+                    {"usable", features.has_value()},
+                    {"usable_first_try", features.has_value() && attempts.size() == 1}};
+        if (!features) {
+            dir_.write(cdir + "/feedback.txt", "");
+            dir_.write_json(cdir + "/result.json", res);
+            return res;
+        }
+        FeatureFn& phi = *features;
+        res["features"] = phi.names();
+        irl_candidate(phi, it, s, cdir, res);
+        res["wall_seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        dir_.write_json(cdir + "/result.json", res);
+        return res;
+    }
+
+    void irl_candidate(FeatureFn& phi, int it, int s, const std::string& cdir, json& res) {
+        const int nf = phi.num_features();
+        const std::uint64_t cseed = derive_seed(cfg_.seed, 1000ull * static_cast<std::uint64_t>(it) + static_cast<std::uint64_t>(s));
+        auto train_env = make_env_(cfg_.train_envs, derive_seed(cseed, 1));
+        auto eval_env = make_env_(cfg_.eval_envs, derive_seed(cseed, 2));
+        PolicyOptimizer opt = make_optimizer_(derive_seed(cseed, 3));
+
+        // Demonstration feature counts (Eq. 4) and per-step means (Box 2).
+        Eigen::MatrixXd demo_sums(nf, static_cast<Eigen::Index>(demos_.trajectories.size()));
+        std::vector<int> demo_len;
+        Eigen::VectorXd demo_step_sum = Eigen::VectorXd::Zero(nf);
+        double demo_steps = 0;
+        Eigen::MatrixXf buf;
+        for (std::size_t j = 0; j < demos_.trajectories.size(); ++j) {
+            phi.compute(demos_.trajectories[j], buf);
+            demo_sums.col(static_cast<Eigen::Index>(j)) = buf.cast<double>().rowwise().sum();
+            demo_step_sum += buf.cast<double>().rowwise().sum();
+            demo_steps += static_cast<double>(buf.cols());
+            demo_len.push_back(static_cast<int>(buf.cols()));
+        }
+        const Eigen::VectorXd demo_counts = feature_counts(demo_sums, demo_len, cfg_.irl.counts);
+        const Eigen::VectorXd demo_means = demo_step_sum / std::max(demo_steps, 1.0);
+
+        Eigen::VectorXd theta = uniform_weights(nf);
+        Eigen::VectorXf theta_f = theta.cast<float>();
+        // Last `feedback_steps` steps of training: per-step feature means and IRL reward.
+        const int keep = cfg_.feedback_steps;
+        Eigen::MatrixXd recent(nf, keep);
+        Eigen::VectorXd recent_reward(keep);
+        long recent_n = 0;
+        episode_feature_accumulator train_acc(nf, cfg_.train_envs);
+        Eigen::MatrixXf phi_buf;
+        const reward_fn learned = [&](const step_batch& b, Eigen::VectorXf& out) {
+            phi.compute(b.next_obs, phi_buf);
+            out.noalias() = phi_buf.transpose() * theta_f;  // R(s) = theta . phi(s)
+            const auto slot = static_cast<Eigen::Index>(recent_n % keep);
+            recent.col(slot) = phi_buf.cast<double>().rowwise().mean();
+            recent_reward(slot) = static_cast<double>(out.mean());
+            ++recent_n;
+            if (cfg_.counts_from_training) train_acc.add(phi_buf, b.done);
+        };
+        const act_fn act = [&opt](const Eigen::MatrixXf& o, Eigen::MatrixXf& a) { opt.act(o, a); };
+
+        json history = json::array();
+        train_report last_report;
+        for (int m = 0; m < cfg_.irl.iterations; ++m) {
+            recent_n = 0;
+            train_acc.reset(nf, cfg_.train_envs);
+            last_report = opt.train(*train_env, learned, train_budget{cfg_.policy_epochs});
+            Eigen::MatrixXd pol_sums;
+            std::vector<int> pol_len;
+            rollout_stats st = evaluate_policy(*eval_env, act, &phi, &theta);
+            if (cfg_.counts_from_training && train_acc.num_completed() > 0) {
+                pol_sums = train_acc.sums(cfg_.eval_envs * 4);
+                pol_len = train_acc.last_lengths(cfg_.eval_envs * 4);
+            } else {
+                pol_sums = st.feature_sums;
+                pol_len = st.lengths;
+            }
+            const Eigen::VectorXd pol_counts = feature_counts(pol_sums, pol_len, cfg_.irl.counts);
+            const Eigen::VectorXd theta_before = theta;
+            const Eigen::VectorXd grad = irl_gradient(demo_counts, pol_counts);
+            const Eigen::VectorXd applied = irl_update(theta, grad, cfg_.irl);
+            theta_f = theta.cast<float>();
+            history.push_back({{"irl_step", m},
+                               {"theta_before", to_json_vec(theta_before)},
+                               {"gradient", to_json_vec(grad)},
+                               {"applied", to_json_vec(applied)},
+                               {"theta", to_json_vec(theta)},
+                               {"demo_counts", to_json_vec(demo_counts)},
+                               {"policy_counts", to_json_vec(pol_counts)},
+                               {"policy_episode_length", st.episode_length},
+                               {"success", num_or_null(st.success)},
+                               {"train_final_success", num_or_null(last_report.final_success)},
+                               {"train_final_episode_length", last_report.final_episode_length},
+                               {"env_steps", last_report.env_steps},
+                               {"diverged", last_report.diverged},
+                               {"epoch_success", last_report.epoch_success},
+                               {"epoch_reward", last_report.epoch_reward}});
+            log("  IRL step " + std::to_string(m + 1) + "/" + std::to_string(cfg_.irl.iterations) + ": policy episode length " +
+                feedback_number(st.episode_length) + ", success " + feedback_number(st.success) +
+                ", |grad|_1 " + feedback_number(grad.lpNorm<1>()));
+            dir_.write_json(cdir + "/irl.json", {{"names", phi.names()}, {"history", history}});
+            if (last_report.diverged) break;
+        }
+
+        // Final evaluation with the learned reward; Box 2 feedback for the reflection.
+        rollout_stats fin = evaluate_policy(*eval_env, act, &phi, &theta);
+        const double match = demo_match_distance(demo_obs_mean_, demo_obs_sd_, demos_.mean_length(), fin.obs_mean, fin.obs_sd,
+                                                 fin.episode_length);
+        feedback_data fb;
+        fb.names = phi.names();
+        fb.demo_means = demo_means;
+        fb.demo_episode_length = demos_.mean_length();
+        const long have = std::min<long>(recent_n, keep);
+        fb.policy_means = have ? Eigen::VectorXd(recent.leftCols(have).rowwise().mean()) : fin.feature_step_mean;
+        fb.policy_irl_reward = have ? recent_reward.head(have).mean() : fin.irl_reward;
+        fb.policy_episode_length = last_report.final_episode_length > 0 ? last_report.final_episode_length : fin.episode_length;
+        fb.weights = theta;
+        fb.eval_steps = keep;
+        if constexpr (requires { phi.nonfinite_counts(); }) {
+            const auto& c = phi.nonfinite_counts();
+            fb.nonfinite.assign(c.begin(), c.end());
+        }
+        const std::string feedback = format_feedback(reflector_prompts(), fb);
+        dir_.write(cdir + "/feedback.txt", feedback);
+        if constexpr (requires { opt.to_json(); }) dir_.write_json(cdir + "/policy.json", opt.to_json());
+        if (render_) dir_.write(cdir + "/policy.png", render_(act));
+
+        res["weights"] = to_json_vec(theta);
+        res["demo_feature_means"] = to_json_vec(demo_means);
+        res["policy_feature_means"] = to_json_vec(fb.policy_means);
+        res["nonfinite"] = fb.nonfinite;
+        res["eval"] = {{"success", num_or_null(fin.success)},
+                       {"episode_length", fin.episode_length},
+                       {"reward_correlation", num_or_null(fin.reward_correlation)},
+                       {"irl_reward", fin.irl_reward},
+                       {"gt_reward", fin.gt_reward},
+                       {"demo_match", match},
+                       {"episodes", static_cast<int>(fin.lengths.size())}};
+        res["train_final_success"] = num_or_null(last_report.final_success);
+        res["train_final_episode_length"] = last_report.final_episode_length;
+        std::int64_t steps = 0;
+        for (const auto& h : history) steps += h["env_steps"].get<std::int64_t>();
+        res["env_steps"] = steps;
+        log("  result: success " + feedback_number(fin.success) + ", demo_match " + feedback_number(match) +
+            ", reward correlation " + feedback_number(fin.reward_correlation));
+    }
+
+    loop_config cfg_;
+    env_factory make_env_;
+    optimizer_factory make_optimizer_;
+    feature_builder build_;
+    Reflector reflector_;
+    draft_context ctx_;
+    demo_states demos_;
+    run_dir dir_;
+    policy_renderer render_;
+    std::ostream* log_ = &std::cerr;
+    Eigen::VectorXd demo_obs_mean_, demo_obs_sd_;
+};
+
+/// The name DESIGN.md uses.
+template <class Env, class FeatureFn, class PolicyOptimizer, class Reflector>
+using ElementalLoop = elemental_loop<Env, FeatureFn, PolicyOptimizer, Reflector>;
+
+} // namespace elemental
