@@ -1,6 +1,7 @@
 // The `elemental` command: one subcommand per file under cli/, each registering itself here.
 #include "cli/common.hpp"
 #include "cli/tasks.hpp"
+#include "cli/demos.hpp"
 
 #include <iostream>
 
@@ -8,6 +9,7 @@ int main(int argc, char** argv) {
     CLI::App app{"elemental: reward functions and policies from demonstrations, a sentence and a VLM"};
     app.require_subcommand(1);
     elemental::cli::register_tasks(app);
+    elemental::cli::register_demos(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -1,0 +1,133 @@
+#pragma once
+/// \file
+/// The visual demonstration: roll out an episode, snapshot the Bullet world at every step, render
+/// the frames the picture needs with OSMesa and compose them (composer.hpp) as the task declares
+/// (`task_spec::visual`): one superimposed image for locomotion, four keyframes for manipulation.
+/// The same code draws any policy's episode, so a report shows the demonstration beside the
+/// learned behaviour with the same camera logic, and the random visual demo (ablation) is the
+/// same picture of a random policy.
+///
+/// A World may customise its picture with optional members, detected at compile time:
+///   `render::camera_hint camera_hint() const`        where the camera stands (render/camera.hpp)
+///   `std::vector<double> keyframe_fractions() const` keyframe times as fractions of the episode
+///
+/// Includes OSMesa and Bullet (through the renderer); link `elemental::render`.
+#include <elemental/demo/composer.hpp>
+#include <elemental/demo/rollout.hpp>
+#include <elemental/render/renderer.hpp>
+#include <elemental/render/scene.hpp>
+
+#include <optional>
+#include <vector>
+
+namespace elemental::demo {
+
+/// How a picture is made.
+struct visual_options {
+    int width = 512;
+    int height = 512;
+    int supersample = 2;   ///< per-axis supersampling of the renderer
+    int frames = 8;        ///< superimposed: poses laid over each other
+    double min_alpha = 0.25; ///< superimposed: opacity of the first pose (the last is 1)
+    std::vector<double> keyframes = {0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0}; ///< fractions of the episode
+    std::optional<visual_demo_kind> kind;      ///< default: the task's `spec.visual`
+    std::optional<render::camera_hint> camera; ///< default: the World's `camera_hint()`, else defaults
+
+    static visual_options from_json(const json& j) {
+        visual_options o;
+        config_reader r(j, "visual");
+        o.width = r.number("width", o.width, 16, 4096);
+        o.height = r.number("height", o.height, 16, 4096);
+        o.supersample = r.number("supersample", o.supersample, 1, 4);
+        o.frames = r.number("frames", o.frames, 1, 64);
+        o.min_alpha = r.number("min_alpha", o.min_alpha, 0.01, 1.0);
+        const std::string kind = r.string("kind", "task", {"task", "superimposed", "keyframes"});
+        if (kind == "superimposed") o.kind = visual_demo_kind::superimposed;
+        if (kind == "keyframes") o.kind = visual_demo_kind::keyframes;
+        r.finish();
+        return o;
+    }
+};
+
+/// The World's keyframe times when it names them, else `fallback`.
+template <class World>
+std::vector<double> keyframes_of(const World& w, const std::vector<double>& fallback) {
+    if constexpr (requires { { w.keyframe_fractions() } -> std::convertible_to<std::vector<double>>; })
+        return w.keyframe_fractions();
+    else
+        return fallback;
+}
+
+/// Composes the picture of one episode from its per-step snapshots (`frames[t]` = the world at
+/// s_t). `hint` places the camera; the camera frames the robot over every pose drawn.
+inline render::image compose_picture(const std::vector<render::scene_snapshot>& frames, visual_demo_kind kind,
+                                     const render::camera_hint& hint, const std::vector<double>& keyframes,
+                                     const visual_options& o) {
+    if (frames.empty()) throw config_error("elemental.render.no_frames", "the episode has no frames to draw");
+    const int T = static_cast<int>(frames.size());
+    const bool tiled = kind == visual_demo_kind::keyframes;
+    const std::vector<int> idx = tiled ? at_fractions(T, keyframes) : evenly_spaced(T, o.frames);
+    std::vector<render::scene_snapshot> drawn;
+    for (int t : idx) drawn.push_back(frames[static_cast<std::size_t>(t)]);
+    const render::aabb bounds = render::robot_bounds(drawn);
+    // Keyframes: 2 x 2 tiles with 2-pixel separators fill width x height.
+    const int w = tiled ? (o.width - 2) / 2 : o.width, h = tiled ? (o.height - 2) / 2 : o.height;
+    render::renderer r(w, h, o.supersample);
+    render::view v;
+    v.camera = render::frame_box(bounds, hint, static_cast<double>(w) / h);
+    v.ground_z = render::default_ground_z(bounds, hint);
+    std::vector<render::image> images;
+    images.reserve(drawn.size());
+    for (const auto& s : drawn) images.push_back(r.draw(s, v));
+    if (tiled) {
+        std::vector<double> times;
+        for (int t : idx) times.push_back(T > 1 ? static_cast<double>(t) / (T - 1) : 1.0);
+        return tile(images, 2, times);
+    }
+    v.draw_robot = false;
+    const render::image background = r.draw(drawn.front(), v);
+    return superimpose(background, images, o.min_alpha);
+}
+
+/// Demonstrations and the picture of one of them.
+struct demos_with_picture {
+    demo_set demos;
+    render::image picture;
+    int pictured = 0; ///< which trajectory the picture shows
+};
+
+/// Rolls out `ro.num_demos` demonstrations of `World` under `policy` and draws trajectory
+/// `pictured` of them (DESIGN.md: the visual demonstration is a picture of a demonstration).
+template <class World>
+demos_with_picture record_demos(const typename World::config& cfg, const policy_fn& policy,
+                                const rollout_options& ro, const visual_options& vo, int pictured = 0) {
+    if (ro.num_demos < 1)
+        throw config_error("elemental.config.range", "demos.num_demos = " + std::to_string(ro.num_demos) + " must be >= 1");
+    if (pictured < 0 || pictured >= ro.num_demos)
+        throw config_error("elemental.config.range", "pictured trajectory " + std::to_string(pictured) + " of " +
+                                                         std::to_string(ro.num_demos));
+    vec_env<World> env(cfg, {.num_envs = ro.num_demos, .threads = ro.threads, .seed = ro.seed});
+    std::vector<render::scene_snapshot> frames;
+    demos_with_picture out;
+    out.pictured = pictured;
+    out.demos = rollout_demos(env, policy, ro, [&](const vec_env<World>& e, int i, int) {
+        if (i == pictured) frames.push_back(render::snapshot_of(e.world(i)));
+    });
+    const World& w = env.world(pictured);
+    out.picture = compose_picture(frames, vo.kind.value_or(env.spec().visual),
+                                  vo.camera.value_or(render::camera_hint_of(w)), keyframes_of(w, vo.keyframes), vo);
+    return out;
+}
+
+/// The picture of one episode of `policy` (a learned policy for the report, or
+/// `random_policy(seed)` for the random visual demo), seeded like the demonstrations.
+template <class World>
+render::image picture_of_policy(const typename World::config& cfg, const policy_fn& policy, std::uint64_t seed,
+                                const visual_options& vo) {
+    rollout_options ro;
+    ro.num_demos = 1;
+    ro.seed = seed;
+    return record_demos<World>(cfg, policy, ro, vo).picture;
+}
+
+} // namespace elemental::demo
