@@ -9,8 +9,15 @@
 
 #include <doctest/doctest.h>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
 #include <chrono>
 #include <ctime>
+#include <thread>
 #include <string>
 #include <vector>
 
@@ -523,4 +530,118 @@ TEST_CASE("options from config and environment; keys stay out of configs and nam
     openai_options ftp = none;
     ftp.base_url = "ftp://example.org/v1";
     CHECK_THROWS_WITH_AS(openai_backend{ftp}, doctest::Contains("[elemental.config.url]"), config_error);
+}
+
+namespace {
+/// A TCP listener on 127.0.0.1 that accepts and closes at once: a server that dies mid-request.
+class hang_up_server {
+public:
+    hang_up_server() {
+        fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+        sockaddr_in a{};
+        a.sin_family = AF_INET;
+        a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+        a.sin_port = 0;
+        REQUIRE(::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+        REQUIRE(::listen(fd_, 8) == 0);
+        socklen_t len = sizeof a;
+        ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &len);
+        port_ = ntohs(a.sin_port);
+        thread_ = std::thread([this] {
+            for (;;) {
+                const int c = ::accept(fd_, nullptr, nullptr);
+                if (c < 0) return;
+                if (stop_) {
+                    ::close(c);
+                    return;
+                }
+                ++accepted_;
+                char buf[256];
+                (void)::recv(c, buf, sizeof buf, 0);  // read the start of the request, then hang up
+                ::close(c);
+            }
+        });
+    }
+    ~hang_up_server() {
+        stop_ = true;
+        ::shutdown(fd_, SHUT_RDWR);
+        ::close(fd_);
+        thread_.join();
+    }
+    [[nodiscard]] int port() const { return port_; }
+    [[nodiscard]] int accepted() const { return accepted_; }
+
+private:
+    int fd_ = -1;
+    int port_ = 0;
+    std::atomic<bool> stop_{false};
+    std::atomic<int> accepted_{0};
+    std::thread thread_;
+};
+} // namespace
+
+TEST_CASE("a server that hangs up without answering: retried as a transport error") {
+    hang_up_server server;
+    harness h;
+    auto o = h.options("http://127.0.0.1:" + std::to_string(server.port()) + "/v1");
+    o.retry.max_attempts = 2;
+    openai_backend b(o);
+    const std::string what = expect_vlm_error([&] { b.complete(demo_conversation(), 1); }, "elemental.vlm.transport");
+    CHECK(contains(what, "2 attempts"));
+    CHECK(server.accepted() == 2);
+    CHECK(h.sleeps.size() == 1);
+}
+
+TEST_CASE("a reply larger than max_reply_bytes is refused") {
+    fake_openai_server server([](const auto&, httplib::Response& res, int) {
+        res.set_content(chat_reply({std::string(100000, 'x')}), "application/json");
+    });
+    harness h;
+    auto o = h.options(server.base_url());
+    o.max_reply_bytes = 4096;
+    openai_backend b(o);
+    expect_vlm_error([&] { b.complete(demo_conversation(), 1); }, "elemental.vlm.reply_too_large");
+    CHECK(server.request_count() == 1);
+}
+
+TEST_CASE("an event stream sent although stream=false is assembled; an HTML page gets a base_url hint") {
+    fake_openai_server server([](const auto& req, httplib::Response& res, int i) {
+        CHECK(req.body.at("stream") == false);
+        if (i == 0) {
+            res.set_content("data: {\"choices\":[{\"index\":0,\"delta\":{\"role\":\"assistant\",\"content\":\"void \"}}]}\n\n"
+                            "data: {\"choices\":[{\"index\":0,\"delta\":{\"content\":\"compute_feature\"},\"finish_reason\":\"stop\"}]}\n\n"
+                            "data: {\"choices\":[],\"usage\":{\"prompt_tokens\":7,\"completion_tokens\":3}}\n\n"
+                            "data: [DONE]\n\n",
+                            "text/event-stream");
+            return;
+        }
+        res.set_content("<!DOCTYPE html><html><body>LM Studio</body></html>", "text/html");
+    });
+    harness h;
+    openai_backend b(h.options(server.base_url()));
+    const reply_set r = b.complete(demo_conversation(), 1);
+    CHECK(r.choices.at(0).text == "void compute_feature");
+    CHECK(r.choices.at(0).finish_reason == "stop");
+    CHECK(r.used.prompt_tokens == 7);
+    const std::string what = expect_vlm_error([&] { b.complete(demo_conversation(), 1); }, "elemental.vlm.malformed_reply");
+    CHECK(contains(what, "HTML"));
+    CHECK(contains(what, "/v1"));
+}
+
+TEST_CASE("a pasted endpoint URL and a key with a trailing newline still work; missing usage is unpriced") {
+    fake_openai_server server([](const auto& req, httplib::Response& res, int) {
+        const bool ok = req.authorization == "Bearer " + k_key;
+        res.status = ok ? 200 : 401;
+        res.set_content(ok ? R"({"choices":[{"index":0,"message":{"role":"assistant","content":"fine"},"finish_reason":"stop"}]})"
+                           : error_body("bad key", "invalid_request_error"),
+                        "application/json");
+    });
+    harness h;
+    auto o = h.options(server.base_url() + "/chat/completions/");
+    o.api_key = k_key + "\n";
+    openai_backend b(o);
+    const reply_set r = b.complete(demo_conversation(), 1);
+    CHECK(r.choices.at(0).text == "fine");
+    CHECK(server.requests().at(0).path == "/v1/chat/completions");
+    CHECK_FALSE(r.used.priced);  // gpt-4o has a price, but the server did not report usage
 }

@@ -213,6 +213,37 @@ struct http_result {
     bool too_large = false;
 };
 
+/// An event-stream body (`data: {chunk}` lines, `data: [DONE]`) as one chat.completion object;
+/// nullopt when a chunk is not JSON.
+inline std::optional<nlohmann::json> assemble_stream(const std::string& body) {
+    std::map<long, std::pair<std::string, std::string>> text_and_finish;
+    nlohmann::json usage;
+    std::istringstream in(body);
+    for (std::string line; std::getline(in, line);) {
+        std::string_view l = trim(line);
+        if (l.rfind("data:", 0) != 0) continue;
+        l = trim(l.substr(5));
+        if (l == "[DONE]" || l.empty()) continue;
+        nlohmann::json c = nlohmann::json::parse(l, nullptr, false);
+        if (c.is_discarded() || !c.is_object()) return std::nullopt;
+        if (c.contains("error")) return c;
+        if (c.contains("usage") && c.at("usage").is_object()) usage = c.at("usage");
+        if (!c.contains("choices") || !c.at("choices").is_array()) continue;
+        for (const auto& ch : c.at("choices")) {
+            auto& [text, finish] = text_and_finish[ch.value("index", 0L)];
+            if (ch.contains("delta") && ch.at("delta").is_object() && ch.at("delta").contains("content") &&
+                ch.at("delta").at("content").is_string())
+                text += ch.at("delta").at("content").get<std::string>();
+            if (ch.contains("finish_reason") && ch.at("finish_reason").is_string()) finish = ch.at("finish_reason");
+        }
+    }
+    nlohmann::json out = {{"choices", nlohmann::json::array()}};
+    for (const auto& [i, tf] : text_and_finish)
+        out["choices"].push_back({{"index", i}, {"message", {{"role", "assistant"}, {"content", tf.first}}}, {"finish_reason", tf.second}});
+    if (!usage.is_null()) out["usage"] = usage;
+    return out;
+}
+
 /// Thrown inside the backend when a request with n > 1 was refused; never escapes.
 struct n_refused {
     long status;
@@ -226,7 +257,13 @@ class openai_backend : public backend {
 public:
     explicit openai_backend(openai_options o) : o_(std::move(o)) {
         detail::curl_global_once();
+        // `export OPENAI_API_KEY=$(cat file)` leaves a newline; a header must not carry one.
+        o_.api_key = std::string(detail::trim(o_.api_key));
         while (!o_.base_url.empty() && o_.base_url.back() == '/') o_.base_url.pop_back();
+        // A pasted endpoint instead of its base.
+        static constexpr std::string_view endpoint = "/chat/completions";
+        if (o_.base_url.size() > endpoint.size() && std::string_view(o_.base_url).substr(o_.base_url.size() - endpoint.size()) == endpoint)
+            o_.base_url.resize(o_.base_url.size() - endpoint.size());
         if (o_.base_url.rfind("http://", 0) != 0 && o_.base_url.rfind("https://", 0) != 0)
             throw config_error("elemental.config.url", "vlm.openai.base_url = \"" + redact(detail::display_url(o_.base_url)) +
                                                            "\" must start with http:// or https://");
@@ -456,12 +493,25 @@ private:
     reply_set parse_reply(const detail::http_result& r) const {
         const std::string status = "HTTP " + std::to_string(r.status);
         nlohmann::json j;
-        try {
-            j = nlohmann::json::parse(r.body);
-        } catch (const nlohmann::json::parse_error& e) {
-            fail("elemental.vlm.malformed_reply", status + " reply is not valid JSON (" + std::to_string(r.body.size()) +
-                                                      " bytes, truncated?): " + e.what() + "; body begins: " +
-                                                      detail::snippet(r.body, 200) + where());
+        const std::string_view lead = detail::trim(std::string_view(r.body).substr(0, 64));
+        if (lead.rfind("data:", 0) == 0) {
+            // A server (or proxy) that streams although we asked it not to: assemble the chunks.
+            if (auto assembled = detail::assemble_stream(r.body)) {
+                j = std::move(*assembled);
+            } else {
+                fail("elemental.vlm.malformed_reply", status + " reply is an event stream with a chunk that is not JSON: " +
+                                                          detail::snippet(r.body, 200) + where());
+            }
+        } else {
+            try {
+                j = nlohmann::json::parse(r.body);
+            } catch (const nlohmann::json::parse_error& e) {
+                const bool html = !lead.empty() && lead.front() == '<';
+                fail("elemental.vlm.malformed_reply",
+                     status + " reply is not valid JSON (" + std::to_string(r.body.size()) + " bytes" +
+                         (html ? ", HTML: is vlm.openai.base_url the API address, usually ending in /v1?" : ", truncated?") +
+                         "): " + e.what() + "; body begins: " + detail::snippet(r.body, 200) + where());
+            }
         }
         if (!j.is_object())
             fail("elemental.vlm.malformed_reply", status + " reply is JSON but not an object: " + detail::snippet(r.body, 200) + where());
@@ -503,13 +553,15 @@ private:
             out.choices.push_back(std::move(c));
         }
         long pt = 0, ct = 0;
+        bool reported = false;
         if (j.contains("usage") && j.at("usage").is_object()) {
             const auto& u = j.at("usage");
-            if (u.contains("prompt_tokens") && u.at("prompt_tokens").is_number_integer()) pt = u.at("prompt_tokens").get<long>();
-            if (u.contains("completion_tokens") && u.at("completion_tokens").is_number_integer())
-                ct = u.at("completion_tokens").get<long>();
+            if (u.contains("prompt_tokens") && u.at("prompt_tokens").is_number()) pt = u.at("prompt_tokens").get<long>();
+            if (u.contains("completion_tokens") && u.at("completion_tokens").is_number()) ct = u.at("completion_tokens").get<long>();
+            reported = u.contains("prompt_tokens") || u.contains("completion_tokens");
         }
         out.used = o_.prices.priced_usage(o_.model, pt, ct);
+        if (!reported) out.used.priced = false;  // the server did not say what it cost
         return out;
     }
 
