@@ -96,7 +96,7 @@ inline render::image tile(const std::vector<render::image>& frames, int columns,
         const int y0 = static_cast<int>(k / static_cast<std::size_t>(cols)) * (h + gap);
         render::blit(f, out, x0, y0);
         if (k < times.size()) {
-            const int bar = std::max(3, h / 80), filled = static_cast<int>(std::lround(std::clamp(times[k], 0.0, 1.0) * w));
+            const int bar = std::min(h, std::max(3, h / 80)), filled = static_cast<int>(std::lround(std::clamp(times[k], 0.0, 1.0) * w));
             for (int y = y0 + h - bar; y < y0 + h; ++y)
                 for (int x = x0; x < x0 + w; ++x) {
                     auto* px = out.at(x, y);

@@ -1,0 +1,394 @@
+// Demonstrations: NPY encoding, rollout of a hand-written balancing controller, save/load
+// round trip, one clear error line for every kind of damaged or mismatched file, same seed =>
+// same bytes, the text demo, the composer's arithmetic, the visual demo's pixels, and the
+// `elemental demos` command end to end.
+#include <elemental/elemental.hpp>
+#include <elemental/demo/composer.hpp>
+#include <elemental/demo/dataset.hpp>
+#include <elemental/demo/npy.hpp>
+#include <elemental/demo/rollout.hpp>
+#include <elemental/demo/text_demo.hpp>
+#include <elemental/demo/visual_demo.hpp>
+#include <tasks/cartpole/cartpole.hpp>
+
+#include <doctest/doctest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+using namespace elemental;
+namespace fs = std::filesystem;
+
+namespace {
+
+/// A PD controller that balances the cartpole (gains found by a sweep: 32 worlds, all 499 steps).
+policy_fn pd_controller() {
+    return [](const Eigen::MatrixXf& o, Eigen::MatrixXf& a) {
+        for (Eigen::Index i = 0; i < o.cols(); ++i)
+            a(0, i) = std::clamp(0.02f * o(0, i) + 0.05f * o(1, i) + 0.5f * o(2, i) + 0.1f * o(3, i), -1.0f, 1.0f);
+    };
+}
+
+fs::path scratch(const std::string& name) {
+    const fs::path p = fs::path(ELEMENTAL_TEST_BINARY_DIR) / "demo_test" / name;
+    fs::remove_all(p);
+    fs::create_directories(p);
+    return p;
+}
+
+std::string slurp(const fs::path& p) { return read_file(p); }
+void spit(const fs::path& p, const std::string& s) { std::ofstream(p, std::ios::binary) << s; }
+
+const task_spec& cartpole_spec() {
+    static const task_spec s = tasks::cartpole::make_spec({});
+    return s;
+}
+
+demo_set pd_demos(std::uint64_t seed = 7, int n = 3) {
+    rollout_options ro;
+    ro.num_demos = n;
+    ro.seed = seed;
+    ro.policy_name = "pd";
+    return rollout_demos<tasks::cartpole>({}, pd_controller(), ro);
+}
+
+/// The tag and the message of the io_error that loading `dir` throws.
+std::pair<std::string, std::string> load_error_of(const fs::path& dir, const task_spec* spec = &cartpole_spec()) {
+    try {
+        load_demos(dir, spec);
+    } catch (const io_error& e) {
+        return {e.tag(), e.what()};
+    }
+    return {"", "no error"};
+}
+
+} // namespace
+
+TEST_CASE("NPY v1.0: 64-byte aligned header numpy reads, and back") {
+    const std::vector<float> v = {1.5f, -2.0f, 3.25f, 4.0f, 5.0f, 6.0f};
+    const std::string b = npy::encode_f32({3, 2}, v.data(), v.size());
+    CHECK(b.compare(0, 8, std::string("\x93NUMPY\x01\x00", 8)) == 0);
+    const std::size_t hlen = static_cast<unsigned char>(b[8]) | (static_cast<unsigned char>(b[9]) << 8);
+    CHECK((10 + hlen) % 64 == 0);
+    CHECK(b[10 + hlen - 1] == '\n');
+    CHECK(b.find("{'descr': '<f4', 'fortran_order': False, 'shape': (3, 2), }") == 10);
+    const auto a = npy::decode(b, "x.npy");
+    CHECK(a.shape == std::vector<std::int64_t>{3, 2});
+    CHECK(npy::as_f32(a, "x.npy") == v);
+    const std::int32_t l[2] = {499, 17};
+    const std::string li = npy::encode_i32({2}, l, 2);
+    CHECK(li.find("'shape': (2,), }") != std::string::npos);
+    CHECK(npy::as_i32(npy::decode(li, "l.npy"), "l.npy") == std::vector<std::int32_t>{499, 17});
+    CHECK_THROWS_WITH_AS(npy::decode(b.substr(0, b.size() - 3), "x.npy"),
+                         "[elemental.io.demo_truncated] x.npy: truncated: shape (3, 2) needs 24 data bytes, the file has 21",
+                         io_error);
+    CHECK_THROWS_WITH_AS(npy::decode("hello world", "y.npy"),
+                         "[elemental.io.demo_npy] y.npy: not an NPY file (missing the \\x93NUMPY magic)", io_error);
+}
+
+TEST_CASE("rollout of a balancing controller: full episodes, consistent arrays") {
+    const demo_set d = pd_demos(7, 3);
+    REQUIRE(d.size() == 3);
+    CHECK(d.task == "cartpole");
+    CHECK(d.obs_dim == 4);
+    CHECK(d.act_dim == 1);
+    const auto st = d.stats();
+    for (int i = 0; i < 3; ++i) {
+        const auto& t = d.trajectories[static_cast<std::size_t>(i)];
+        CHECK(t.length() == 499); // the time limit: max_episode_length - 1
+        CHECK(t.timeout);
+        CHECK(t.episode_return() > 490);
+        CHECK(t.actions.cwiseAbs().maxCoeff() <= 1.0f);
+        // next_obs of step t is obs of step t + 1 within an episode.
+        CHECK((t.next_obs.leftCols(t.length() - 1) - t.obs.rightCols(t.length() - 1)).cwiseAbs().maxCoeff() == 0.0f);
+        CHECK(d.success_of(i) == 499);
+    }
+    CHECK(st.total_steps == 3 * 499);
+    CHECK(st.mean_success == doctest::Approx(499));
+    CHECK(d.states().cols() == 3 * 499);
+    // Different worlds start differently (seeded per world).
+    CHECK(d.trajectories[0].obs.col(0) != d.trajectories[1].obs.col(0));
+
+    // A random policy drops the pole: short episodes that end in failure.
+    rollout_options ro;
+    ro.num_demos = 4;
+    const demo_set r = rollout_demos<tasks::cartpole>({}, random_policy(3), ro);
+    for (const auto& t : r.trajectories) {
+        CHECK(t.length() < 200);
+        CHECK_FALSE(t.timeout);
+        CHECK(t.rewards[t.length() - 1] == doctest::Approx(-2.0));
+    }
+}
+
+TEST_CASE("sampled actions through policy_from are seeded; a policy without sample() is refused") {
+    struct noisy {
+        void act(const Eigen::MatrixXf& o, Eigen::MatrixXf& a) { a.setZero(o.rows() ? 1 : 0, o.cols()); }
+        void sample(const Eigen::MatrixXf& o, Eigen::MatrixXf& a, rng& g) {
+            a.resize(1, o.cols());
+            for (Eigen::Index i = 0; i < o.cols(); ++i) a(0, i) = 0.5f * normal(g);
+        }
+    };
+    auto run = [](std::uint64_t seed) {
+        rollout_options ro;
+        ro.num_demos = 2;
+        ro.seed = seed;
+        ro.action_mode = "sample";
+        return rollout_demos<tasks::cartpole>({}, policy_from(noisy{}, "sample", seed), ro);
+    };
+    const auto a = run(5), b = run(5), c = run(6);
+    CHECK(a.trajectories[0].actions == b.trajectories[0].actions);
+    CHECK(a.trajectories[0].actions.leftCols(5) != c.trajectories[0].actions.leftCols(5));
+    CHECK(a.trajectories[0].actions.cwiseAbs().maxCoeff() > 0.0f);
+    struct mean_only {
+        void act(const Eigen::MatrixXf&, Eigen::MatrixXf& a) { a.setZero(); }
+    };
+    CHECK_THROWS_WITH_AS(policy_from(mean_only{}, "sample", 1),
+                         "[elemental.config.choice] demos.actions = \"sample\" but this policy has no sample()", config_error);
+    const policy_fn wrong = [](const Eigen::MatrixXf& o, Eigen::MatrixXf& a) { a.setZero(2, o.cols()); };
+    rollout_options ro;
+    ro.num_demos = 2;
+    CHECK_THROWS_WITH_AS(rollout_demos<tasks::cartpole>({}, wrong, ro),
+                         "[elemental.demo.policy_shape] the policy returned 2x2 actions, expected 1x2", config_error);
+}
+
+TEST_CASE("save and load round trip, and the same seed gives the same bytes") {
+    const demo_set d = pd_demos(7, 3);
+    const fs::path a = scratch("roundtrip_a"), b = scratch("roundtrip_b"), c = scratch("roundtrip_c");
+    save_demos(a, d);
+    save_demos(b, pd_demos(7, 3));
+    save_demos(c, pd_demos(8, 3));
+    for (const char* f : {"demos.json", "observations.npy", "next_observations.npy", "actions.npy", "rewards.npy",
+                          "success.npy", "episode_lengths.npy"}) {
+        CAPTURE(f);
+        CHECK(slurp(a / f) == slurp(b / f));
+    }
+    CHECK(slurp(a / "observations.npy") != slurp(c / "observations.npy"));
+
+    const demo_set back = load_demos(a, cartpole_spec());
+    REQUIRE(back.size() == d.size());
+    for (int i = 0; i < d.size(); ++i) {
+        const auto& x = d.trajectories[static_cast<std::size_t>(i)];
+        const auto& y = back.trajectories[static_cast<std::size_t>(i)];
+        CHECK(x.obs == y.obs);
+        CHECK(x.next_obs == y.next_obs);
+        CHECK(x.actions == y.actions);
+        CHECK(x.rewards == y.rewards);
+        CHECK(x.success == y.success);
+        CHECK(x.timeout == y.timeout);
+    }
+    CHECK(back.policy == "pd");
+    CHECK(back.seed == 7);
+    CHECK(back.stats().lengths == d.stats().lengths);
+    const json h = json::parse(slurp(a / "demos.json"));
+    CHECK(h["format"] == "elemental.demos");
+    CHECK(h["version"] == 1);
+    CHECK(h["episode_lengths"] == json::array({499, 499, 499}));
+    CHECK(h["success"]["name"] == "mean episode length");
+}
+
+TEST_CASE("damaged or mismatched demonstrations give one line naming the file and the problem") {
+    const fs::path good = scratch("good");
+    save_demos(good, pd_demos(7, 2));
+    auto copy = [&](const std::string& name) {
+        const fs::path p = scratch(name);
+        fs::copy(good, p, fs::copy_options::overwrite_existing | fs::copy_options::recursive);
+        return p;
+    };
+    auto one_line = [](const std::string& msg) { return msg.find('\n') == std::string::npos; };
+
+    SUBCASE("truncated array") {
+        const fs::path p = copy("truncated");
+        const std::string obs = slurp(p / "observations.npy");
+        spit(p / "observations.npy", obs.substr(0, obs.size() - 100));
+        const auto [tag, msg] = load_error_of(p);
+        CHECK(tag == "elemental.io.demo_truncated");
+        CHECK(msg.find((p / "observations.npy").string()) != std::string::npos);
+        CHECK(msg.find("truncated: shape (998, 4) needs 15968 data bytes, the file has 15868") != std::string::npos);
+        CHECK(one_line(msg));
+    }
+    SUBCASE("another task's dimensions") {
+        task_spec other = cartpole_spec();
+        other.obs_dim = 5;
+        const auto [tag, msg] = load_error_of(good, &other);
+        CHECK(tag == "elemental.io.demo_shape");
+        CHECK(msg == "[elemental.io.demo_shape] " + (good / "demos.json").string() +
+                         ": obs_dim 4 / act_dim 1 but task cartpole has 5 / 1 (recorded with another version of the task?)");
+        other = cartpole_spec();
+        other.name = "ant";
+        CHECK(load_error_of(good, &other).first == "elemental.io.demo_task");
+    }
+    SUBCASE("array of the wrong shape") {
+        const fs::path p = copy("shape");
+        const std::vector<float> v(998 * 3, 0.0f);
+        spit(p / "observations.npy", npy::encode_f32({998, 3}, v.data(), v.size()));
+        const auto [tag, msg] = load_error_of(p);
+        CHECK(tag == "elemental.io.demo_shape");
+        CHECK(msg == "[elemental.io.demo_shape] " + (p / "observations.npy").string() +
+                         ": shape (998, 3), expected (998, 4) from demos.json");
+    }
+    SUBCASE("newer format version") {
+        const fs::path p = copy("version");
+        json h = json::parse(slurp(p / "demos.json"));
+        h["version"] = 2;
+        spit(p / "demos.json", h.dump());
+        const auto [tag, msg] = load_error_of(p);
+        CHECK(tag == "elemental.io.demo_version");
+        CHECK(msg.find("format version 2 is not the version this build reads (1)") != std::string::npos);
+    }
+    SUBCASE("lengths that do not add up") {
+        const fs::path p = copy("lengths");
+        json h = json::parse(slurp(p / "demos.json"));
+        h["episode_lengths"] = {499, 400};
+        spit(p / "demos.json", h.dump());
+        CHECK(load_error_of(p).second.find("episode_lengths sum to 899, total_steps is 998") != std::string::npos);
+    }
+    SUBCASE("missing files") {
+        const fs::path p = copy("missing");
+        fs::remove(p / "rewards.npy");
+        auto [tag, msg] = load_error_of(p);
+        CHECK(tag == "elemental.io.demo_missing");
+        CHECK(msg.find((p / "rewards.npy").string()) != std::string::npos);
+        std::tie(tag, msg) = load_error_of(scratch("empty"));
+        CHECK(tag == "elemental.io.demo_missing");
+        CHECK(msg.find("elemental demos --task <task>") != std::string::npos);
+    }
+    SUBCASE("non-finite values and broken JSON") {
+        const fs::path p = copy("nan");
+        std::string r = slurp(p / "rewards.npy");
+        const float nan = std::numeric_limits<float>::quiet_NaN();
+        std::memcpy(r.data() + r.size() - 4 * 3, &nan, 4);
+        spit(p / "rewards.npy", r);
+        auto [tag, msg] = load_error_of(p);
+        CHECK(tag == "elemental.io.demo_nonfinite");
+        CHECK(msg.find("row 995") != std::string::npos);
+        spit(p / "demos.json", "{\"format\": ");
+        std::tie(tag, msg) = load_error_of(p);
+        CHECK(tag == "elemental.io.demo_header");
+        CHECK(one_line(msg));
+    }
+}
+
+TEST_CASE("text demo: ten evenly subsampled states with the layout's names") {
+    const demo_set d = pd_demos(7, 1);
+    const std::string t = demo::text_demo(d);
+    MESSAGE(t);
+    CHECK(std::count(t.begin(), t.end(), '\n') == 11);
+    CHECK(t.find("10 states evenly subsampled from a demonstration of 499 steps") == 0);
+    CHECK(t.find("\nstep 0: cart_position=") != std::string::npos);
+    CHECK(t.find("\nstep 498: ") != std::string::npos);
+    CHECK(t.find("pole_angular_velocity=") != std::string::npos);
+    // Multi-index fields print as lists; unclaimed indices by number.
+    const float obs[5] = {1, 2, 3, 4, 5};
+    const std::vector<obs_field> layout = {{"pos", 0, 3, ""}, {"speed", 3, 4, ""}};
+    CHECK(demo::describe_observation(obs, 5, layout) == "pos=[1, 2, 3], speed=4, obs[4]=5");
+}
+
+TEST_CASE("composer: even sampling, fainter earlier frames, premultiplied edges, tiles") {
+    CHECK(demo::evenly_spaced(499, 8) == std::vector<int>{0, 71, 142, 213, 285, 356, 427, 498});
+    CHECK(demo::evenly_spaced(3, 8) == std::vector<int>{0, 1, 2});
+    CHECK(demo::at_fractions(100, {0, 1.0 / 3, 2.0 / 3, 1}) == std::vector<int>{0, 33, 66, 99});
+    CHECK_THROWS_AS(demo::at_fractions(10, {1.5}), config_error);
+
+    render::image bg(4, 1), f0(4, 1), f1(4, 1);
+    bg.fill(200, 200, 200, 0);
+    f0 = bg;
+    f1 = bg;
+    // Frame 0 covers pixel 0 fully, frame 1 covers pixel 1 fully and pixel 2 half (an edge).
+    auto set = [](render::image& im, int x, std::array<int, 4> c) {
+        for (int k = 0; k < 4; ++k) im.at(x, 0)[k] = static_cast<std::uint8_t>(c[static_cast<std::size_t>(k)]);
+    };
+    set(f0, 0, {0, 0, 100, 255});
+    set(f1, 1, {100, 0, 0, 255});
+    set(f1, 2, {150, 100, 100, 128}); // half robot (100, 0, 0) over half background (200, 200, 200)
+    const auto out = demo::superimpose(bg, {f0, f1}, 0.25);
+    // Frame 0 enters at 25 %: 0.75 * 200 + 0.25 * 0 and 0.75 * 200 + 0.25 * 100.
+    CHECK(out.at(0, 0)[0] == 150);
+    CHECK(out.at(0, 0)[2] == 175);
+    CHECK(out.at(1, 0)[0] == 100); // the last frame is opaque
+    CHECK(out.at(1, 0)[1] == 0);
+    CHECK(std::abs(out.at(2, 0)[0] - 150) <= 1); // the edge composites back to the frame's own pixel
+    CHECK(std::abs(out.at(2, 0)[1] - 100) <= 1);
+    CHECK(out.at(3, 0)[0] == 200);
+    CHECK(out.at(3, 0)[3] == 255);
+
+    const auto tiled = demo::tile({f0, f1, f0, f1}, 2, {0.0, 0.5, 0.75, 1.0});
+    CHECK(tiled.width == 2 * 4 + 2);
+    CHECK(tiled.height == 2 * 1 + 2);
+    CHECK_THROWS_AS(demo::superimpose(bg, {render::image(3, 1)}), config_error);
+}
+
+TEST_CASE("visual demo of the cartpole: cart and pole plainly visible, nothing clipped; keyframes tile") {
+    rollout_options ro;
+    ro.num_demos = 2;
+    ro.seed = 3;
+    demo::visual_options vo;
+    vo.width = vo.height = 256;
+    const auto rec = demo::record_demos<tasks::cartpole>({}, pd_controller(), ro, vo);
+    CHECK(rec.demos.size() == 2);
+    const auto& img = rec.picture;
+    REQUIRE(img.width == 256);
+    int blue = 0, orange = 0, border_robot = 0;
+    for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x) {
+            const auto* p = img.at(x, y);
+            const bool b = p[2] > p[0] + 60, o = p[0] > p[2] + 60;
+            blue += b;
+            orange += o;
+            if ((b || o) && (x == 0 || y == 0 || x == img.width - 1 || y == img.height - 1)) ++border_robot;
+        }
+    MESSAGE("cart pixels " << blue << ", pole pixels " << orange);
+    CHECK(blue > 2000);
+    CHECK(orange > 400);
+    CHECK(border_robot == 0);
+    // A second recording with the same seed draws the same picture.
+    CHECK(demo::record_demos<tasks::cartpole>({}, pd_controller(), ro, vo).picture.rgba == img.rgba);
+
+    vo.kind = visual_demo_kind::keyframes;
+    const auto keys = demo::record_demos<tasks::cartpole>({}, random_policy(1), ro, vo).picture;
+    CHECK(keys.width == 256);
+    CHECK(keys.height == 256);
+    // Each of the four tiles shows the cart.
+    for (int k = 0; k < 4; ++k) {
+        int b = 0;
+        for (int y = (k / 2) * 129; y < (k / 2) * 129 + 127; ++y)
+            for (int x = (k % 2) * 129; x < (k % 2) * 129 + 127; ++x) b += keys.at(x, y)[2] > keys.at(x, y)[0] + 60;
+        CAPTURE(k);
+        CHECK(b > 200);
+    }
+}
+
+#ifdef ELEMENTAL_CLI_PATH
+TEST_CASE("`elemental demos` writes five demonstrations and the pictures; the same seed, the same bytes") {
+    const std::string cli = ELEMENTAL_CLI_PATH;
+    REQUIRE_FALSE(cli.empty());
+    const fs::path a = scratch("cli_a"), b = scratch("cli_b"), c = scratch("cli_c");
+    auto run = [&](const fs::path& out, int seed) {
+        const std::string cmd = cli + " demos --task cartpole --out " + out.string() +
+                                " --policy linear:0.02,0.05,0.5,0.1 --seed " + std::to_string(seed) + " > " +
+                                (out / "log.txt").string() + " 2>&1";
+        return std::system(cmd.c_str());
+    };
+    REQUIRE(run(a, 1) == 0);
+    REQUIRE(run(b, 1) == 0);
+    REQUIRE(run(c, 2) == 0);
+    const demo_set d = load_demos(a, cartpole_spec());
+    CHECK(d.size() == 5);
+    CHECK(d.policy == "linear:0.02,0.05,0.5,0.1");
+    for (const char* f : {"demos.json", "observations.npy", "actions.npy", "visual_demo.png", "random_visual_demo.png",
+                          "text_demo.txt"}) {
+        CAPTURE(f);
+        REQUIRE(fs::exists(a / f));
+        CHECK(slurp(a / f) == slurp(b / f));
+    }
+    CHECK(slurp(a / "visual_demo.png") != slurp(c / "visual_demo.png"));
+    CHECK(slurp(a / "visual_demo.png").compare(0, 8, "\x89PNG\r\n\x1a\n") == 0);
+    // A bad policy argument is one clear line and a failing exit code.
+    const std::string bad = cli + " demos --task cartpole --out " + c.string() + " --policy linear:1,2 2> " +
+                            (c / "err.txt").string();
+    CHECK(std::system(bad.c_str()) != 0);
+    const std::string err = slurp(c / "err.txt");
+    CHECK(err == "elemental: [elemental.config.policy] --policy linear:1,2 has 2 gains; task cartpole needs act_dim x "
+                 "obs_dim = 4\n");
+}
+#endif
