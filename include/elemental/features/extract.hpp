@@ -28,6 +28,7 @@
 #include <cstddef>
 #include <string>
 #include <string_view>
+#include <unordered_set>
 #include <vector>
 
 namespace elemental {
@@ -76,19 +77,25 @@ inline std::string normalise_reply(std::string_view reply) {
             s.push_back(c);
         }
     }
-    // <think> ... </think>: dropped when closed (an unclosed one may be the whole answer).
+    // <think> ... </think>: dropped when closed (an unclosed one may be the whole answer). The
+    // newlines inside are kept, so block line numbers still point into the original reply.
+    if (s.find("<think>") == std::string::npos) return s;
+    std::string o;
+    o.reserve(s.size());
+    std::size_t pos = 0;
     for (;;) {
-        const std::size_t b = s.find("<think>");
-        if (b == std::string::npos) break;
-        const std::size_t e = s.find("</think>", b);
-        if (e == std::string::npos) break;
-        // Keep the line count so block line numbers still point into the original reply.
-        std::string keep;
-        for (std::size_t k = b; k < e + 8; ++k)
-            if (s[k] == '\n') keep.push_back('\n');
-        s.replace(b, e + 8 - b, keep);
+        const std::size_t b = s.find("<think>", pos);
+        const std::size_t e = b == std::string::npos ? b : s.find("</think>", b);
+        if (e == std::string::npos) {
+            o.append(s, pos, std::string::npos);
+            break;
+        }
+        o.append(s, pos, b - pos);
+        for (std::size_t k = b; k < e; ++k)
+            if (s[k] == '\n') o.push_back('\n');
+        pos = e + 8;
     }
-    return s;
+    return o;
 }
 
 inline std::string lower(std::string_view s) {
@@ -160,7 +167,7 @@ inline std::vector<code_block> find_code_blocks(std::string_view reply_normalise
     bool in_block = false;
     detail::fence open;
     code_block cur;
-    while (pos <= s.size()) {
+    while (pos < s.size()) {
         std::size_t end = s.find('\n', pos);
         if (end == std::string_view::npos) end = s.size();
         const std::string_view line = s.substr(pos, end - pos);
@@ -248,18 +255,17 @@ inline extracted_code extract_code(std::string_view reply, const contract& c = f
 
     // Rule 4: earlier helper blocks whose definitions the chosen block needs.
     const std::string& main_code = blanked[static_cast<std::size_t>(chosen)];
-    const auto main_defs = detail::defined_names(main_code);
+    const auto main_list = detail::defined_names(main_code);
+    const std::unordered_set<std::string> main_defs(main_list.begin(), main_list.end());
+    const auto main_uses = detail::identifiers(main_code);
     std::string prefix;
     std::string used_blocks;
     for (int i = 0; i < chosen; ++i) {
         const auto ui = static_cast<std::size_t>(i);
         if (!blocks[ui].is_cpp() || detail::find_definition(blanked[ui], fn) != std::string::npos) continue;
         bool needed = false;
-        for (const auto& d : detail::defined_names(blanked[ui])) {
-            bool own = false;
-            for (const auto& m : main_defs) own = own || m == d;
-            if (!own && detail::uses_name(main_code, d)) needed = true;
-        }
+        for (const auto& d : detail::defined_names(blanked[ui]))
+            if (main_defs.count(d) == 0 && main_uses.count(d) != 0) needed = true;
         if (needed) {
             prefix += blocks[ui].text;
             used_blocks += std::to_string(i + 1) + "+";

@@ -10,10 +10,12 @@
 #include <elemental/features/contract.hpp>
 #include <elemental/features/diagnostic.hpp>
 
+#include <algorithm>
 #include <array>
 #include <cstddef>
 #include <string>
 #include <string_view>
+#include <unordered_set>
 #include <vector>
 
 namespace elemental {
@@ -76,8 +78,11 @@ inline std::string blank_comments_and_literals(std::string_view s) {
         } else if (c == '"' || c == '\'') {
             // The identifier-like run right before the quote: a literal prefix (u8, L, R, uR ...)
             // or, for ', the digits of a number with separators.
+            // (The look-back is bounded, so long runs of quotes stay linear.)
             std::size_t b = i;
-            while (b > 0 && (is_ident_char(s[b - 1]) || (c == '\'' && (s[b - 1] == '\'' || s[b - 1] == '.')))) --b;
+            while (b > 0 && i - b < 64 &&
+                   (is_ident_char(s[b - 1]) || (c == '\'' && (s[b - 1] == '\'' || s[b - 1] == '.'))))
+                --b;
             const std::string_view run = s.substr(b, i - b);
             if (c == '\'' && !run.empty() && run[0] >= '0' && run[0] <= '9') {
                 ++i; // digit separator
@@ -111,10 +116,14 @@ inline std::string blank_comments_and_literals(std::string_view s) {
     return out;
 }
 
-/// Position just past the ')' matching the '(' at `open` (in blanked code), or npos.
-inline std::size_t match_paren(std::string_view code, std::size_t open, char o = '(', char c = ')') {
+/// Position just past the ')' matching the '(' at `open` (in blanked code), or npos. Only
+/// `limit` characters are searched: no parameter list is longer, and the bound keeps scans of
+/// pathological replies (deeply nested calls) linear.
+inline std::size_t match_paren(std::string_view code, std::size_t open, char o = '(', char c = ')',
+                               std::size_t limit = 4096) {
     int depth = 0;
-    for (std::size_t i = open; i < code.size(); ++i) {
+    const std::size_t end = std::min(code.size(), open + limit);
+    for (std::size_t i = open; i < end; ++i) {
         if (code[i] == o) ++depth;
         else if (code[i] == c && --depth == 0) return i + 1;
     }
@@ -140,7 +149,7 @@ inline std::size_t find_definition(std::string_view code, std::string_view name)
         std::size_t q = skip_space(code, p + name.size());
         if (q >= code.size() || code[q] != '(') continue;
         q = match_paren(code, q);
-        if (q == std::string_view::npos) return std::string_view::npos;
+        if (q == std::string_view::npos) continue;
         for (;;) {
             q = skip_space(code, q);
             bool moved = false;
@@ -197,11 +206,17 @@ inline std::vector<std::string> defined_names(std::string_view code) {
     return out;
 }
 
-/// Whether blanked `code` uses `name` as a whole identifier.
-inline bool uses_name(std::string_view code, std::string_view name) {
-    for (std::size_t p = code.find(name); p != std::string_view::npos; p = code.find(name, p + 1))
-        if (word_at(code, p, name)) return true;
-    return false;
+/// Every identifier in blanked `code` (views into it).
+inline std::unordered_set<std::string_view> identifiers(std::string_view code) {
+    std::unordered_set<std::string_view> out;
+    for (std::size_t i = 0; i < code.size(); ++i) {
+        if (!is_ident_start(code[i]) || (i > 0 && is_ident_char(code[i - 1]))) continue;
+        std::size_t e = i;
+        while (e < code.size() && is_ident_char(code[e])) ++e;
+        out.insert(code.substr(i, e - i));
+        i = e - 1;
+    }
+    return out;
 }
 
 } // namespace detail
