@@ -1,7 +1,11 @@
 // The `elemental` command: one subcommand per file under cli/, each registering itself here.
 #include "cli/common.hpp"
 #include "cli/tasks.hpp"
+#include "cli/train.hpp"
+#include "cli/eval.hpp"
 #include "cli/demos.hpp"
+#include "cli/run.hpp"
+#include "cli/features.hpp"
 
 #include <iostream>
 
@@ -9,7 +13,11 @@ int main(int argc, char** argv) {
     CLI::App app{"elemental: reward functions and policies from demonstrations, a sentence and a VLM"};
     app.require_subcommand(1);
     elemental::cli::register_tasks(app);
+    elemental::cli::register_train(app);
+    elemental::cli::register_eval(app);
     elemental::cli::register_demos(app);
+    elemental::cli::register_run(app);
+    elemental::cli::register_features(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
