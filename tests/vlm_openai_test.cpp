@@ -16,7 +16,9 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdlib>
 #include <ctime>
+#include <optional>
 #include <thread>
 #include <string>
 #include <vector>
@@ -644,4 +646,44 @@ TEST_CASE("a pasted endpoint URL and a key with a trailing newline still work; m
     CHECK(r.choices.at(0).text == "fine");
     CHECK(server.requests().at(0).path == "/v1/chat/completions");
     CHECK_FALSE(r.used.priced);  // gpt-4o has a price, but the server did not report usage
+}
+
+namespace {
+/// Sets an environment variable for one scope.
+class scoped_env {
+public:
+    scoped_env(const char* name, const char* value) : name_(name) {
+        if (const char* old = std::getenv(name)) old_ = old;
+        ::setenv(name, value, 1);
+    }
+    ~scoped_env() {
+        if (old_) ::setenv(name_, old_->c_str(), 1);
+        else ::unsetenv(name_);
+    }
+
+private:
+    const char* name_;
+    std::optional<std::string> old_;
+};
+} // namespace
+
+TEST_CASE("proxies come from the environment, as curl reads them, but loopback is reached directly") {
+    // The test server plays the proxy: a proxied request arrives with the target's absolute URL.
+    fake_openai_server proxy([](const auto&, httplib::Response& res, int) { res.set_content(chat_reply({"direct"}), "application/json"); });
+    const std::string proxy_url = "http://127.0.0.1:" + std::to_string(proxy.port());
+    scoped_env a("http_proxy", proxy_url.c_str());
+    scoped_env b("no_proxy", "");
+    scoped_env c("NO_PROXY", "");
+    harness h;
+    auto o = h.options("http://models.example.invalid/v1");
+    o.retry.max_attempts = 1;
+    openai_backend remote(o);
+    expect_vlm_error([&] { remote.complete(demo_conversation(), 1); }, "elemental.vlm.http_404");
+    REQUIRE(proxy.request_count() == 1);
+    CHECK(contains(proxy.requests()[0].path, "models.example.invalid"));
+
+    // A dead proxy in the environment does not stop a local server.
+    scoped_env dead("http_proxy", "http://127.0.0.1:1");
+    openai_backend local(h.options(proxy.base_url()));
+    CHECK(local.complete(demo_conversation(), 1).choices.at(0).text == "direct");
 }

@@ -30,7 +30,7 @@ public:
 
     explicit fake_openai_server(handler h) : handler_(std::move(h)) {
         std::signal(SIGPIPE, SIG_IGN);  // a client that timed out closes its socket under us
-        svr_.Post(R"(/.*)", [this](const httplib::Request& req, httplib::Response& res) {
+        svr_.Post(R"(.*)", [this](const httplib::Request& req, httplib::Response& res) {
             received_request r;
             r.raw_body = req.body;
             r.body = nlohmann::json::parse(req.body, nullptr, false);
