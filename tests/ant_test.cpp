@@ -158,22 +158,24 @@ TEST_CASE("the torso below 0.31 m ends the episode with the death cost") {
     CHECK(w.evaluate(obs.data(), a.data(), r, s));
     CHECK(r == -2.0f);
 
-    // Through the vectorised env: folding every joint up drops the torso to the ground.
+    // Through the vectorised env: an ant turned on its back falls onto its torso sphere
+    // (r 0.25). Upright it cannot get that low: the ankles' 30 deg limit keeps it above 0.36 m.
     ant_env env({}, {.num_envs = 4, .threads = 1, .seed = 2});
     env.reset();
-    Eigen::MatrixXf fold(8, 4);
-    for (int leg = 0; leg < 4; ++leg) {
-        fold.row(2 * leg).setZero();
-        fold.row(2 * leg + 1).setConstant(leg == 0 || leg == 3 ? -1.0f : 1.0f); // raise the shins
+    for (int i = 0; i < 4; ++i) {
+        env.world(i).body().setWorldToBaseRot(btQuaternion(btVector3(1, 0, 0), M_PI));
+        env.world(i).sync_transforms();
     }
+    const Eigen::MatrixXf zero = Eigen::MatrixXf::Zero(8, 4);
     int fell = 0;
-    for (int t = 0; t < 300 && fell < 4; ++t) {
-        const auto& b = env.step(fold);
+    for (int t = 0; t < 120 && fell < 4; ++t) {
+        const auto& b = env.step(zero);
         for (int i = 0; i < 4; ++i)
             if (b.done[i]) {
                 ++fell;
                 CHECK(b.reward[i] == -2.0f);
                 CHECK(b.next_obs(0, i) < 0.31f);
+                CHECK(b.next_obs(10, i) < 0.0f); // upside down
                 CHECK_FALSE(b.timeout[i]);
                 CHECK(b.obs(0, i) == doctest::Approx(0.44)); // post-reset observation
             }
@@ -333,4 +335,20 @@ TEST_CASE("same seed gives identical trajectories whatever the thread count") {
     CHECK(r1 == r2);
     CHECK(d1 == d2);
     CHECK(o1.allFinite());
+}
+
+static_assert(Environment<ant_env>, "vec_env<ant> is an Environment");
+
+TEST_CASE("a state outside the physical range is reported as a blow-up and reset") {
+    ant_env env({}, {.num_envs = 2, .threads = 1, .seed = 6});
+    env.reset();
+    env.world(1).body().setJointVel(3, 5000.0); // far beyond max_joint_speed
+    const Eigen::MatrixXf zero = Eigen::MatrixXf::Zero(8, 2);
+    const auto& b = env.step(zero);
+    CHECK(b.blowups == 1);
+    CHECK(b.done[1]);
+    CHECK_FALSE(b.done[0]);
+    CHECK(b.reward[1] == 0.0f);
+    CHECK(b.obs(0, 1) == doctest::Approx(0.44)); // reset
+    CHECK(b.obs.allFinite());
 }

@@ -29,20 +29,32 @@
 ///
 /// Where ours differs from IsaacGym's, and why:
 /// - Physics is a Featherstone btMultiBody (floating torso, 8 revolute links) on a static plane
-///   instead of PhysX's reduced-coordinate articulation; joint limits are
-///   btMultiBodyJointLimitConstraint rows, self-collision is off (IsaacGym's ant is created with a
-///   filter that disables it too). Masses and inertias follow nv_ant.xml (density 5, inertia from
+///   instead of PhysX's reduced-coordinate articulation; joint limits are constraint rows (see
+///   below); self-collision is off (IsaacGym's ant is created with a filter that disables it
+///   too). Masses and inertias follow nv_ant.xml (density 5, inertia from
 ///   the capsule and sphere geometry: 0.49 kg torso, 0.04 kg thighs, 0.07 kg shins).
 /// - The torso's collider is its sphere only (the aux capsules have mass and inertia but no
 ///   collider: they sit inside the sphere's footprint, and a torso that touches the ground is
 ///   below the 0.31 m termination height anyway). This keeps contact work to 9 cheap convex-plane
 ///   pairs.
 /// - nv_ant.xml's joint damping 0.1 is applied as an explicit torque -0.1 qdot each substep
-///   (Bullet's multibody has no joint damping in its articulated-body step). Its armature 0.01
-///   (rotor inertia on each joint) has no Bullet counterpart; we add it to the link's inertia
-///   about the joint axis, which is exact for that joint's own diagonal term and slightly
-///   stiffens the body's rotation about the same axis. Without it the 0.07 kg shins reach
-///   ~17 rad/s within one 1/120 s substep and slam into their limits.
+///   (Bullet's multibody has no joint damping in its articulated-body step). Its armature
+///   (rotor inertia on each joint) has no Bullet counterpart either; we add it to the link's
+///   inertia about the joint axis, which is exact for that joint's own diagonal term and slightly
+///   stiffens the body's rotation about the same axis. We use 0.05 kg m^2 instead of nv_ant's
+///   0.01: with 0.01 the 0.07 kg shins reach 60-80 rad/s (0.6 rad per 1/120 s substep), where
+///   Bullet's explicit integration no longer conserves momentum (a flailing ant "swims" through
+///   the air: metres of centre-of-mass drift in 2 s of zero gravity) and bang-bang actions blow
+///   the model up in 1 of 4 episodes. At 0.05 joint speeds stay below ~60 rad/s and 64 episodes
+///   of held bang-bang actions run clean (the ant still jumps 2-3 m: nv_ant's 15 N m on a 0.9 kg
+///   body is that strong).
+/// - Joint limits are a speculative version of btMultiBodyJointLimitConstraint
+///   (`detail::speculative_joint_limit`; Bullet's own lets fast joints overshoot by a substep's
+///   travel and never corrects deep violations), and the links' explicit gyroscopic term is off
+///   (on thin light capsules spun in the air it gains energy until the model explodes). PhysX bounds
+///   such speeds itself (IsaacGym's AssetOptions.max_angular_velocity, 64 rad/s by default). What still goes wrong (a joint 0.3 rad past a limit or faster than
+///   `max_joint_speed` = 100 rad/s) is reported as a physics blow-up: `evaluate` returns a
+///   non-finite reward, which vec_env counts, ends with a neutral reward and resets.
 /// - Foot sensors: IsaacGym's force sensors sit at the origin of each foot body (the knee) and
 ///   report the net force on that body. Bullet's multibody has no F/T sensor, so we report the
 ///   ground contact force on each shin, averaged over the control step (sum of normal and both
@@ -51,7 +63,7 @@
 ///   reads zero, a loaded one about its share of the ~9 N body weight (x 0.1 in the observation).
 /// - Friction 1.0 on ground and links (Ant.yaml's plane friction; Bullet multiplies the two), two
 ///   friction directions per contact (Bullet's multibody default has one, which lets feet slide
-///   freely sideways), restitution 0, 10 solver iterations.
+///   freely sideways), restitution 0, 10 solver iterations (more do not change the numbers above).
 #include <elemental/sim/bullet_world.hpp>
 #include <elemental/sim/source_cut.hpp>
 #include <elemental/sim/task_spec.hpp>
@@ -63,10 +75,59 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <string>
 #include <string_view>
 
 namespace elemental::tasks {
+
+namespace detail {
+
+/// Bullet's btMultiBodyJointLimitConstraint, made speculative. Bullet's own creates a limit row
+/// only once the joint is already past its limit, so a joint moving at omega overshoots by up to
+/// omega * dt before anything pushes back (0.5 rad for the Ant's 0.07 kg shins at 60 rad/s and
+/// 1/120 s), and with split impulses on, a violation deeper than 0.04 rad gets no positional
+/// correction at all: the Ant's joints then drift through their limits and the model explodes.
+/// This version keeps both rows every step and lets the joint approach a limit only as fast as it
+/// can reach it within the step (J v >= -gap / dt, the speculative-contact rule), and corrects a
+/// violation with Baumgarte's erp in the same velocity solve.
+class speculative_joint_limit : public btMultiBodyJointLimitConstraint {
+public:
+    using btMultiBodyJointLimitConstraint::btMultiBodyJointLimitConstraint;
+
+    void createConstraintRows(btMultiBodyConstraintArray& rows, btMultiBodyJacobianData& data,
+                              const btContactSolverInfo& info) override {
+        if (m_numDofsFinalized != m_jacSizeBoth) finalizeMultiDof();
+        const btScalar q = m_bodyA->getJointPos(m_linkA);
+        setPosition(0, q - m_lowerBound);
+        setPosition(1, m_upperBound - q);
+        const btVector3 zero(0, 0, 0);
+        const btVector3 axis = quatRotate(m_bodyA->getLink(m_linkA).m_cachedWorldTransform.getRotation(),
+                                          m_bodyA->getLink(m_linkA).m_axes[0].m_topVec);
+        for (int row = 0; row < 2; ++row) {
+            const btScalar gap = getPosition(row); // > 0: inside the range
+            btMultiBodySolverConstraint& c = rows.expandNonInitializing();
+            c.m_orgConstraint = this;
+            c.m_orgDofIndex = row;
+            c.m_multiBodyA = m_bodyA;
+            c.m_multiBodyB = m_bodyB;
+            const btScalar rel_vel = fillMultiBodyConstraint(c, data, jacobianA(row), jacobianB(row), zero, zero, zero,
+                                                             zero, 0, info, 0, m_maxAppliedImpulse);
+            const btScalar direction = row ? -1 : 1;
+            c.m_contactNormal1.setZero();
+            c.m_contactNormal2.setZero();
+            c.m_relpos1CrossNormal = direction * axis;
+            c.m_relpos2CrossNormal = -direction * axis;
+            btScalar velocity_error = -rel_vel, positional_error = 0;
+            if (gap > 0) velocity_error -= gap / info.m_timeStep;
+            else positional_error = -gap * info.m_erp / info.m_timeStep;
+            c.m_rhs = (positional_error + velocity_error) * c.m_jacDiagABInv;
+            c.m_rhsPenetration = 0;
+        }
+    }
+};
+
+} // namespace detail
 
 /// Every constant of the task, with the reference value (Ant.yaml, nv_ant.xml) as default.
 struct ant_config {
@@ -97,8 +158,9 @@ struct ant_config {
     // model
     double density = 5.0;        ///< kg/m^3 of every geom (nv_ant.xml)
     double joint_damping = 0.1;  ///< N m s/rad
-    double armature = 0.01;      ///< kg m^2 added about each joint axis
+    double armature = 0.05;      ///< kg m^2 added about each joint axis (nv_ant.xml: 0.01, see the file comment)
     double friction = 1.0;       ///< of the ground and of every link (Bullet multiplies them)
+    double max_joint_speed = 100.0; ///< rad/s; faster (or 0.3 rad past a limit) is a physics blow-up
     bullet_settings physics{};
 
     static ant_config from_json(const json& j) {
@@ -133,6 +195,7 @@ struct ant_config {
         c.density = r.number("density", c.density, 0.01, 1e5);
         c.joint_damping = r.number("joint_damping", c.joint_damping, 0.0, 1e3);
         c.armature = r.number("armature", c.armature, 0.0, 10.0);
+        c.max_joint_speed = r.number("max_joint_speed", c.max_joint_speed, 1.0, 1e4);
         c.friction = r.number("friction", c.friction, 0.0, 10.0);
         c.physics.gravity_z = r.number("gravity_z", c.physics.gravity_z, -100.0, 100.0);
         c.physics.solver_iterations = r.number("solver_iterations", c.physics.solver_iterations, 1, 1000);
@@ -164,7 +227,7 @@ public:
         s.control_dt = c.control_dt;
         s.substeps = c.substeps;
         const char* joints = "order hip_1, ankle_1, hip_2, ankle_2, hip_3, ankle_3, hip_4, ankle_4 "
-                             "(legs front-left, front-right, back-left, back-right)";
+                             "(legs at torso-frame (+x,+y), (-x,+y), (-x,-y), (+x,-y); x is forward)";
         s.layout = {
             {"torso_height", 0, 1, "torso z (m); the episode fails below 0.31"},
             {"torso_linear_velocity", 1, 4, "torso velocity in the torso frame (m/s), x forward, y left, z up"},
@@ -178,7 +241,7 @@ public:
             {"joint_positions", 12, 20, std::string("joint angles scaled to [-1, 1] between their limits, ") + joints},
             {"joint_velocities", 20, 28, std::string("joint velocities (rad/s) x 0.2, ") + joints},
             {"foot_forces", 28, 52,
-             "per foot (front-left, front-right, back-left, back-right): ground contact force (N, world x y z) then "
+             "per foot (legs 1-4 as the joints): ground contact force (N, world x y z) then "
              "its torque about the knee (N m, world x y z), all x 0.1"},
             {"previous_actions", 52, 60, std::string("the actions (torque / 15 N m) just applied, ") + joints},
         };
@@ -223,6 +286,7 @@ public:
         for (int m = 0; m < disp->getNumManifolds(); ++m) disp->getManifoldByIndexInternal(m)->clearManifold();
         actions_.fill(0.0f);
         foot_ft_.fill(0.0);
+        blown_up_ = false;
         potential_ = prev_potential_ = -horizontal_distance_to_target() / cfg_.control_dt;
     }
 
@@ -239,6 +303,12 @@ public:
             accumulate_foot_impulses(impulse);
         }
         for (int i = 0; i < num_legs * 6; ++i) foot_ft_[i] = impulse[i] / cfg_.control_dt;
+        blown_up_ = false;
+        for (int j = 0; j < act_dim; ++j) {
+            const double q = body_->getJointPos(j);
+            blown_up_ = blown_up_ || !(std::abs(body_->getJointVel(j)) <= cfg_.max_joint_speed) ||
+                        !(q >= lower_[j] - 0.3 && q <= upper_[j] + 0.3);
+        }
         prev_potential_ = potential_;
         potential_ = -horizontal_distance_to_target() / cfg_.control_dt;
     }
@@ -291,6 +361,12 @@ public:
     /// Ground-truth reward of reaching `obs` (IsaacGym's compute_ant_reward); `success` is this
     /// step's progress (about the speed towards the target, m/s). Returns true when the torso fell.
     bool evaluate(const float* obs, const float* action, float& reward, float& success) const {
+        if (blown_up_) {
+            // vec_env's blow-up channel: a non-finite reward is counted, ends the episode with a
+            // neutral reward and resets the world, so no policy is paid for broken physics.
+            reward = success = std::numeric_limits<float>::quiet_NaN();
+            return true;
+        }
         float normal[obs_dim];
         const float* o = obs;
         if (cfg_.reverse_observations) {
@@ -419,8 +495,11 @@ private:
         body_->setMaxCoordinateVelocity(1e3);
         body_->setCanSleep(false);
         body_->setHasSelfCollision(false);
+        // Bullet integrates the links' gyroscopic torque w x Iw explicitly; on these thin,
+        // light capsules spun by 15 N m in the air it gains energy until the model explodes.
+        body_->setUseGyroTerm(false);
         for (int j = 0; j < act_dim; ++j)
-            world_.add_constraint(std::make_unique<btMultiBodyJointLimitConstraint>(body_, j, lower_[j], upper_[j]));
+            world_.add_constraint(std::make_unique<detail::speculative_joint_limit>(body_, j, lower_[j], upper_[j]));
 
         auto* torso_shape = world_.own(std::make_unique<btSphereShape>(torso_radius));
         auto* thigh_shape = world_.own(std::make_unique<btCapsuleShapeX>(limb_radius, thigh_length));
@@ -485,6 +564,7 @@ private:
     std::array<float, act_dim> actions_{};
     std::array<double, num_legs * 6> foot_ft_{};
     double potential_ = 0, prev_potential_ = 0;
+    bool blown_up_ = false;
 };
 
 } // namespace elemental::tasks
