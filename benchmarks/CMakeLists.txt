@@ -23,3 +23,13 @@ elemental_own_target(bench_ant)
 add_executable(bench_ppo ppo_bench.cpp)
 target_link_libraries(bench_ppo PRIVATE elemental::elemental benchmark::benchmark)
 elemental_own_target(bench_ppo)
+
+# Rendering: ms per 512x512 frame (OSMesa/llvmpipe), per superimposed / keyframe picture, PNG encode.
+add_executable(bench_render render_bench.cpp)
+target_link_libraries(bench_render PRIVATE elemental::render benchmark::benchmark)
+elemental_own_target(bench_render)
+
+# Feature-function JIT: compile cold / cached, sandboxed probe, per-state module vs host evaluation.
+add_executable(bench_features features_bench.cpp)
+target_link_libraries(bench_features PRIVATE elemental::elemental benchmark::benchmark)
+elemental_own_target(bench_features)

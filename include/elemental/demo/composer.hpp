@@ -60,16 +60,17 @@ inline render::image superimpose(const render::image& background, const std::vec
                                                                   std::to_string(f.width) + "x" + std::to_string(f.height) +
                                                                   ", the background " + std::to_string(background.width) +
                                                                   "x" + std::to_string(background.height));
-        const double w = K == 1 ? 1.0 : min_alpha + (1.0 - min_alpha) * static_cast<double>(k) / static_cast<double>(K - 1);
+        const float w = K == 1 ? 1.0f
+                               : static_cast<float>(min_alpha + (1.0 - min_alpha) * static_cast<double>(k) /
+                                                                    static_cast<double>(K - 1));
         for (std::size_t p = 0; p < f.rgba.size(); p += 4) {
             const int cov = f.rgba[p + 3];
             if (cov == 0) continue;
-            const double a = cov / 255.0, wa = w * a;
-            for (int c = 0; c < 3; ++c) {
-                const auto pc = p + static_cast<std::size_t>(c);
-                const double robot_premul = std::max(0.0, f.rgba[pc] - background.rgba[pc] * (1.0 - a));
-                const double v = out.rgba[pc] * (1.0 - wa) + w * robot_premul;
-                out.rgba[pc] = static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L));
+            const float a = static_cast<float>(cov) * (1.0f / 255.0f), wa = w * a;
+            for (std::size_t c = 0; c < 3; ++c) {
+                const float robot_premul = std::max(0.0f, f.rgba[p + c] - background.rgba[p + c] * (1.0f - a));
+                const float v = out.rgba[p + c] * (1.0f - wa) + w * robot_premul;
+                out.rgba[p + c] = static_cast<std::uint8_t>(std::clamp(v + 0.5f, 0.0f, 255.0f));
             }
         }
     }

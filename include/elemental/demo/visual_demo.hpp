@@ -17,6 +17,7 @@
 #include <elemental/render/renderer.hpp>
 #include <elemental/render/scene.hpp>
 
+#include <memory>
 #include <optional>
 #include <vector>
 
@@ -58,6 +59,15 @@ std::vector<double> keyframes_of(const World& w, const std::vector<double>& fall
         return fallback;
 }
 
+/// A renderer for pictures of `o`'s size, kept per thread: creating an OSMesa context and
+/// letting llvmpipe compile its shaders costs tens of milliseconds, more than the frames.
+inline render::renderer& picture_renderer(int w, int h, int supersample) {
+    thread_local std::unique_ptr<render::renderer> r;
+    if (!r || r->width() != w || r->height() != h || r->supersample() != supersample)
+        r = std::make_unique<render::renderer>(w, h, supersample);
+    return *r;
+}
+
 /// Composes the picture of one episode from its per-step snapshots (`frames[t]` = the world at
 /// s_t). `hint` places the camera; the camera frames the robot over every pose drawn.
 inline render::image compose_picture(const std::vector<render::scene_snapshot>& frames, visual_demo_kind kind,
@@ -72,7 +82,7 @@ inline render::image compose_picture(const std::vector<render::scene_snapshot>& 
     const render::aabb bounds = render::robot_bounds(drawn);
     // Keyframes: 2 x 2 tiles with 2-pixel separators fill width x height.
     const int w = tiled ? (o.width - 2) / 2 : o.width, h = tiled ? (o.height - 2) / 2 : o.height;
-    render::renderer r(w, h, o.supersample);
+    render::renderer& r = picture_renderer(w, h, o.supersample);
     render::view v;
     v.camera = render::frame_box(bounds, hint, static_cast<double>(w) / h);
     v.ground_z = render::default_ground_z(bounds, hint);

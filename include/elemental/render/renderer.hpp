@@ -2,16 +2,20 @@
 /// \file
 /// The offscreen renderer: draws a `scene_snapshot` with legacy fixed-function OpenGL into an
 /// OSMesa buffer `supersample` times larger than the output in each direction, then box-filters
-/// it down. Supersampling (rather than MSAA, which llvmpipe's legacy path does not give an
-/// OSMesa buffer) is what keeps thin parts visible: the cartpole's 4 cm pole covers a few output
+/// it down. Supersampling (simple, exact, and independent of the driver's multisample support)
+/// is what keeps thin parts visible: the cartpole's 4 cm pole covers a few output
 /// pixels when the whole rail is in frame, and its coverage survives as a blended edge instead
 /// of vanishing between samples.
+///
+/// Sky and ground are drawn once per view at the output resolution (they need no supersampling);
+/// the robot is drawn supersampled over them, within its own footprint only.
 ///
 /// Look: a vertical sky gradient, a checker ground (the world's planes, or one horizontal ground
 /// at `view::ground_z` when the world has none) fading into the sky with distance (GL fog), one
 /// directional light from above and behind the camera plus ambient. The output's alpha channel
-/// is the robot's coverage (sky and ground are drawn with alpha writes masked off), which the
-/// composer uses to superimpose frames.
+/// is the robot's coverage, which the composer uses to superimpose frames.
+///
+/// One renderer owns one OSMesa context: use it from one thread at a time.
 #include <elemental/render/camera.hpp>
 #include <elemental/render/image.hpp>
 #include <elemental/render/osmesa_context.hpp>
@@ -24,6 +28,7 @@
 
 #include <GL/gl.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <optional>
@@ -38,7 +43,7 @@ struct render_style {
     std::array<float, 3> checker_dark{0.62f, 0.62f, 0.61f};
     double tile_size = 0.5;      ///< metres per checker square
     double ground_extent = 150.0; ///< half-size of the drawn ground (m)
-    int slices = 24;             ///< tessellation of round shapes
+    int slices = 16;             ///< tessellation of round shapes (a sphere: slices x slices/2 quads)
 };
 
 /// What to draw from where.
@@ -71,15 +76,69 @@ public:
     [[nodiscard]] const render_style& style() const noexcept { return style_; }
 
     /// One frame of `s` seen as `v` says. Alpha = robot coverage.
+    ///
+    /// Two passes: the background (sky and ground) and the robot alone over transparent black,
+    /// whose box-filtered result is the robot's premultiplied colour and coverage; the frame is
+    /// robot over background. The background depends only on the view and the planes, so it is
+    /// rendered once and reused while they stay the same: the frames of one picture share a
+    /// camera, and each costs only its robot. (The ground therefore never hides the robot; a
+    /// robot is above its ground, up to contact penetration of millimetres.)
     image draw(const scene_snapshot& s, const view& v) {
         ctx_.make_current();
-        const int W = ctx_.width(), H = ctx_.height();
-        glViewport(0, 0, W, H);
-        glClearColor(style_.sky_horizon[0], style_.sky_horizon[1], style_.sky_horizon[2], 0.0f);
+        if (!background_valid_ || !same_background(s, v)) {
+            render_background(s, v);
+            bg_view_ = v;
+            bg_planes_ = s.planes;
+            background_valid_ = true;
+        }
+        if (!v.draw_robot) return background_;
+        // The robot pass touches only the robot's footprint: clearing, rasterising, filtering
+        // and compositing the rest of the frame would be work on background pixels.
+        image out = background_;
+        const region r = footprint(s, v);
+        if (r.empty()) return out;
+        setup_view(v);
+        glEnable(GL_SCISSOR_TEST);
+        glScissor(r.x0 * ss_, (height_ - r.y1) * ss_, (r.x1 - r.x0) * ss_, (r.y1 - r.y0) * ss_);
+        glClearColor(0, 0, 0, 0);
         glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-        glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_FALSE);
-        draw_sky();
+        glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+        glEnable(GL_DEPTH_TEST);
+        glEnable(GL_LIGHTING);
+        glEnable(GL_FOG);
+        for (const auto& d : s.objects) draw_object(d);
+        glDisable(GL_FOG);
+        glDisable(GL_SCISSOR_TEST);
+        glFinish();
+        downsample_into(out, r);
+        // Robot (premultiplied by its coverage) over the background.
+        for (int y = r.y0; y < r.y1; ++y) {
+            std::uint8_t* o = out.at(r.x0, y);
+            const std::uint8_t* b = background_.at(r.x0, y);
+            for (int x = r.x0; x < r.x1; ++x, o += 4, b += 4) {
+                const unsigned a = o[3];
+                if (a == 255) continue;
+                for (int c = 0; c < 3; ++c)
+                    o[c] = static_cast<std::uint8_t>(std::min(255u, o[c] + (b[c] * (255u - a) + 127u) / 255u));
+            }
+        }
+        return out;
+    }
 
+    /// Forgets the cached background (it is also replaced whenever the view or the planes change).
+    void invalidate_background() noexcept { background_valid_ = false; }
+
+private:
+    static int check_supersample(int s) {
+        if (s < 1 || s > 4)
+            throw config_error("elemental.config.range", "render.supersample = " + std::to_string(s) +
+                                                             " is outside [1, 4]");
+        return s;
+    }
+
+    /// Projection, view and light for `v`.
+    void setup_view(const view& v) {
+        glViewport(0, 0, ctx_.width(), ctx_.height());
         const double aspect = static_cast<double>(width_) / height_;
         glMatrixMode(GL_PROJECTION);
         const Eigen::Matrix4d P = projection_matrix(v.camera, aspect);
@@ -95,31 +154,45 @@ public:
         const GLfloat light_pos[4] = {static_cast<GLfloat>(l.x()), static_cast<GLfloat>(l.y()),
                                       static_cast<GLfloat>(l.z()), 0.0f};
         glLightfv(GL_LIGHT0, GL_POSITION, light_pos);
-
         const double dist = (v.camera.target - v.camera.eye).norm();
         glFogf(GL_FOG_START, static_cast<GLfloat>(dist * 2.0));
-        glFogf(GL_FOG_END, static_cast<GLfloat>(dist * 2.0 + 25.0 * style_.tile_size * 4));
-        glEnable(GL_FOG);
-        glEnable(GL_DEPTH_TEST);
-        glEnable(GL_LIGHTING);
-        if (s.planes.empty()) draw_ground({Eigen::Vector3d::UnitZ(), v.ground_z}, v.camera.target);
-        for (const auto& p : s.planes) draw_ground(p, v.camera.target);
-
-        if (v.draw_robot) {
-            glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
-            for (const auto& d : s.objects) draw_object(d);
-        }
-        glDisable(GL_FOG);
-        glFinish();
-        return downsample();
+        glFogf(GL_FOG_END, static_cast<GLfloat>(dist * 2.0 + 100.0 * style_.tile_size));
     }
 
-private:
-    static int check_supersample(int s) {
-        if (s < 1 || s > 4)
-            throw config_error("elemental.config.range", "render.supersample = " + std::to_string(s) +
-                                                             " is outside [1, 4]");
-        return s;
+    /// Sky and ground into `background_` (alpha 0 everywhere), at the output resolution: they
+    /// need no supersampling (the checker is a mipmapped, linearly filtered texture, and fog fades
+    /// the ground into the sky's horizon colour), and skipping it makes a new view ~3x cheaper.
+    void render_background(const scene_snapshot& s, const view& v) {
+        setup_view(v);
+        glViewport(0, 0, width_, height_);
+        glClearColor(style_.sky_horizon[0], style_.sky_horizon[1], style_.sky_horizon[2], 0.0f);
+        glEnable(GL_SCISSOR_TEST);
+        glScissor(0, 0, width_, height_);
+        glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+        glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_FALSE);
+        glEnable(GL_DEPTH_TEST);
+        glEnable(GL_LIGHTING);
+        glEnable(GL_FOG);
+        if (s.planes.empty()) draw_ground({Eigen::Vector3d::UnitZ(), v.ground_z}, v.camera.target);
+        for (const auto& p : s.planes) draw_ground(p, v.camera.target);
+        glDisable(GL_FOG);
+        draw_sky();
+        glDisable(GL_SCISSOR_TEST);
+        glFinish();
+        background_ = image(width_, height_);
+        box_filter<1>(ctx_.pixels(), ctx_.width(), background_, {0, 0, width_, height_});
+    }
+
+    [[nodiscard]] bool same_background(const scene_snapshot& s, const view& v) const {
+        const auto& a = bg_view_.camera;
+        const auto& b = v.camera;
+        if (a.eye != b.eye || a.target != b.target || a.up != b.up || a.fov_y_deg != b.fov_y_deg ||
+            a.z_near != b.z_near || a.z_far != b.z_far || bg_view_.ground_z != v.ground_z ||
+            bg_planes_.size() != s.planes.size())
+            return false;
+        for (std::size_t i = 0; i < s.planes.size(); ++i)
+            if (bg_planes_[i].normal != s.planes[i].normal || bg_planes_[i].offset != s.planes[i].offset) return false;
+        return true;
     }
 
     void init_gl() {
@@ -184,21 +257,27 @@ private:
         glBindTexture(GL_TEXTURE_2D, 0);
     }
 
+    /// The sky gradient, last and at the far plane, so it shades only the pixels nothing else
+    /// covered (a full-screen pass first cost ~1 ms at 1024 x 1024).
     void draw_sky() {
-        glDisable(GL_DEPTH_TEST);
         glDisable(GL_LIGHTING);
+        glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_FALSE);
+        glDepthFunc(GL_LEQUAL);
+        glDepthMask(GL_FALSE);
         glMatrixMode(GL_PROJECTION);
         glLoadIdentity();
         glMatrixMode(GL_MODELVIEW);
         glLoadIdentity();
         glBegin(GL_QUADS);
         glColor3f(style_.sky_horizon[0], style_.sky_horizon[1], style_.sky_horizon[2]);
-        glVertex2f(-1, -1);
-        glVertex2f(1, -1);
+        glVertex3f(-1, -1, 1);
+        glVertex3f(1, -1, 1);
         glColor3f(style_.sky_top[0], style_.sky_top[1], style_.sky_top[2]);
-        glVertex2f(1, 1);
-        glVertex2f(-1, 1);
+        glVertex3f(1, 1, 1);
+        glVertex3f(-1, 1, 1);
         glEnd();
+        glDepthMask(GL_TRUE);
+        glDepthFunc(GL_LESS);
     }
 
     /// The checker plane around the point of it nearest the camera's target.
@@ -364,29 +443,39 @@ private:
     }
 
     /// Box-filters the supersampled buffer to the output size and flips it top row first.
+    /// Output pixels [x0, x1) x [y0, y1) (y down), the part of a frame a pass touched.
+    struct region {
+        int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+        [[nodiscard]] bool empty() const noexcept { return x1 <= x0 || y1 <= y0; }
+    };
+
     image downsample() const {
         image out(width_, height_);
-        switch (ss_) {
-        case 1: box_filter<1>(ctx_.pixels(), ctx_.width(), out); break;
-        case 2: box_filter<2>(ctx_.pixels(), ctx_.width(), out); break;
-        case 3: box_filter<3>(ctx_.pixels(), ctx_.width(), out); break;
-        default: box_filter<4>(ctx_.pixels(), ctx_.width(), out); break;
-        }
+        downsample_into(out, {0, 0, width_, height_});
         return out;
+    }
+
+    void downsample_into(image& out, const region& r) const {
+        switch (ss_) {
+        case 1: box_filter<1>(ctx_.pixels(), ctx_.width(), out, r); break;
+        case 2: box_filter<2>(ctx_.pixels(), ctx_.width(), out, r); break;
+        case 3: box_filter<3>(ctx_.pixels(), ctx_.width(), out, r); break;
+        default: box_filter<4>(ctx_.pixels(), ctx_.width(), out, r); break;
+        }
     }
 
     /// S is a template parameter so the S x S loops unroll and the division becomes a multiply
     /// (a runtime S made this 4x slower: 2.7 ms instead of 0.7 ms at 1024 -> 512).
     template <int S>
-    static void box_filter(const std::uint8_t* src, int src_width, image& out) {
+    static void box_filter(const std::uint8_t* src, int src_width, image& out, const region& r) {
         constexpr unsigned area = S * S;
         const std::size_t stride = static_cast<std::size_t>(src_width) * 4;
-        for (int y = 0; y < out.height; ++y) {
+        for (int y = r.y0; y < r.y1; ++y) {
             const std::size_t sy = static_cast<std::size_t>(out.height - 1 - y) * S; // GL rows run bottom to top
             const std::uint8_t* rows[S];
             for (int dy = 0; dy < S; ++dy) rows[dy] = src + (sy + static_cast<std::size_t>(dy)) * stride;
             std::uint8_t* d = out.at(0, y);
-            for (int x = 0; x < out.width; ++x)
+            for (int x = r.x0; x < r.x1; ++x)
                 for (int c = 0; c < 4; ++c) {
                     unsigned acc = 0;
                     for (int dy = 0; dy < S; ++dy)
@@ -396,10 +485,46 @@ private:
         }
     }
 
+    /// Where the objects of `s` can land in the output (their bounds projected, plus a pixel);
+    /// the whole frame when a bound reaches behind the camera.
+    [[nodiscard]] region footprint(const scene_snapshot& s, const view& v) const {
+        aabb all;
+        for (const auto& d : s.objects) {
+            btVector3 lo, hi;
+            d.shape->getAabb(d.pose, lo, hi);
+            all.extend(detail::to_eigen(lo));
+            all.extend(detail::to_eigen(hi));
+        }
+        if (!all.valid()) return {};
+        double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30;
+        for (int c = 0; c < 8; ++c) {
+            const Eigen::Vector3d p((c & 1) ? all.hi.x() : all.lo.x(), (c & 2) ? all.hi.y() : all.lo.y(),
+                                    (c & 4) ? all.hi.z() : all.lo.z());
+            const Eigen::Vector3d rel = p - v.camera.eye;
+            if (rel.dot(v.camera.forward()) <= v.camera.z_near) return {0, 0, width_, height_};
+            const auto q = project(v.camera, width_, height_, p);
+            if (!q) return {0, 0, width_, height_};
+            x0 = std::min(x0, q->x());
+            y0 = std::min(y0, q->y());
+            x1 = std::max(x1, q->x());
+            y1 = std::max(y1, q->y());
+        }
+        region r;
+        r.x0 = std::clamp(static_cast<int>(std::floor(x0)) - 2, 0, width_);
+        r.y0 = std::clamp(static_cast<int>(std::floor(y0)) - 2, 0, height_);
+        r.x1 = std::clamp(static_cast<int>(std::ceil(x1)) + 2, 0, width_);
+        r.y1 = std::clamp(static_cast<int>(std::ceil(y1)) + 2, 0, height_);
+        return r;
+    }
+
     int width_, height_, ss_;
     render_style style_;
     osmesa_context ctx_;
     GLuint checker_ = 0;
+    image background_;
+    view bg_view_;
+    std::vector<plane> bg_planes_;
+    bool background_valid_ = false;
 };
 
 } // namespace elemental::render
