@@ -2,6 +2,7 @@
 // Shared pieces of the `elemental` command: the task registry (runtime name -> compile-time
 // World type), locating a task's files, and loading its JSON config.
 #include <elemental/elemental.hpp>
+#include <elemental/util/paths.hpp>
 #include <tasks/ant/ant.hpp>
 #include <tasks/cartpole/cartpole.hpp>
 
@@ -33,17 +34,16 @@ decltype(auto) with_task(const std::string& name, F&& f) {
     throw config_error("elemental.config.unknown_task", "unknown task \"" + name + "\" (known: " + known + ")");
 }
 
-/// The folder with tasks/ and prompts/: $ELEMENTAL_HOME, else the source tree this was built from.
-inline fs::path data_root() {
-    if (const char* h = std::getenv("ELEMENTAL_HOME"); h && *h) return h;
-    return ELEMENTAL_SOURCE_DIR;
-}
 inline fs::path task_dir(const std::string& task) { return data_root() / "tasks" / task; }
 
 /// The task's config: tasks/<task>/config.json, or the file given with --config.
 inline json load_task_config(const std::string& task, const std::string& override_path) {
-    const fs::path p = override_path.empty() ? task_dir(task) / "config.json" : fs::path(override_path);
-    return read_json_file(p);
+    if (override_path.empty()) {
+        // A task without a config file runs on its reference defaults.
+        const fs::path p = task_dir(task) / "config.json";
+        return fs::exists(p) ? read_json_file(p) : json::object();
+    }
+    return read_json_file(override_path);
 }
 
 inline const json& section(const json& j, const char* key) {

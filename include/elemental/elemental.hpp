@@ -10,5 +10,6 @@
 #include <elemental/util/atomic_file.hpp>
 #include <elemental/util/config.hpp>
 #include <elemental/util/error.hpp>
+#include <elemental/util/paths.hpp>
 #include <elemental/util/rng.hpp>
 #include <elemental/util/thread_team.hpp>

@@ -303,7 +303,16 @@ private:
         }
         FeatureFn& phi = *features;
         res["features"] = phi.names();
-        irl_candidate(phi, it, s, cdir, res);
+        try {
+            irl_candidate(phi, it, s, cdir, res);
+        } catch (const error& e) {
+            // The module passed its probe but failed on a later batch (e.g. names changed): the
+            // candidate is not usable; the run goes on.
+            res["usable"] = false;
+            res["runtime_error"] = e.what();
+            log(std::string("  failed at run time: ") + e.what());
+            if (!dir_.exists(cdir + "/feedback.txt")) dir_.write(cdir + "/feedback.txt", "");
+        }
         res["wall_seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         dir_.write_json(cdir + "/result.json", res);
         return res;
@@ -409,8 +418,8 @@ private:
         fb.policy_episode_length = last_report.final_episode_length > 0 ? last_report.final_episode_length : fin.episode_length;
         fb.weights = theta;
         fb.eval_steps = keep;
-        if constexpr (requires { phi.nonfinite_counts(); }) {
-            const auto& c = phi.nonfinite_counts();
+        if constexpr (requires { phi.non_finite_counts(); }) {
+            const auto& c = phi.non_finite_counts();
             fb.nonfinite.assign(c.begin(), c.end());
         }
         const std::string feedback = format_feedback(reflector_prompts(), fb);

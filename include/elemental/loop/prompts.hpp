@@ -7,6 +7,7 @@
 #include <elemental/sim/task_spec.hpp>
 #include <elemental/util/atomic_file.hpp>
 #include <elemental/util/error.hpp>
+#include <elemental/util/paths.hpp>
 
 #include <cstdlib>
 #include <filesystem>
@@ -15,13 +16,6 @@
 #include <string>
 
 namespace elemental {
-
-/// Where tasks/ and prompts/ live: $ELEMENTAL_HOME, else the tree elemental was built or
-/// installed from.
-inline std::filesystem::path data_root() {
-    if (const char* h = std::getenv("ELEMENTAL_HOME"); h && *h) return h;
-    return ELEMENTAL_SOURCE_DIR;
-}
 
 /// Replaces every {key} of `tmpl` by its value; throws on a placeholder with no value.
 inline std::string fill_template(const std::string& tmpl, const std::map<std::string, std::string>& values,

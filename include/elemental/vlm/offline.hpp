@@ -6,16 +6,20 @@
 /// It answers the same conversations a VLM gets and replies in the same shape (prose, then one
 /// ```cpp block in the feature contract), but it does not read the prose or the picture. It reads
 /// the task's declared observation layout and the demonstration statistics it is built with:
-/// - draft: sample k writes one family of bounded, demo-centred features: (0) a Cauchy closeness
-///   1/(1+z^2) per observation index, z = (obs - demo mean) / scale; (1) a wider Gaussian
+/// - draft: sample k writes one family of bounded, demo-centred features: (0) an absolute-value
+///   closeness 1/(1+|z|) per observation index, z = (obs - centre) / scale, centred on zero for
+///   quantities the demonstration keeps near zero (|mean| <= sd) and on the demo mean otherwise
+///   (the "abs variant": it rewards small magnitudes linearly, as hand-written rewards penalise
+///   |velocity|); (1) a wider Gaussian
 ///   closeness per index plus a clipped linear feature for indices the demonstration keeps away
 ///   from zero (a velocity the demo holds); (2) closeness per index for narrow fields and one
 ///   aggregate closeness per wide field (joint vectors, sensors). Wide layouts are aggregated
 ///   so no family exceeds 64 features.
 /// - reflect: it parses Box 2 (demo means, policy means, IRL weights) and applies the paper's
 ///   tips mechanically: drop near-zero-weight features (tip 3); rescale features whose demo and
-///   policy means differ a lot (tip 2a: sample 0 widens, sample 1 narrows); sample 2 swaps the
-///   form of mismatched features (Cauchy <-> Gaussian) and adds linear variants (tip 2b).
+///   policy means differ a lot (tip 2a: sample 0 widens, sample 1 narrows); sample 2 rewrites the
+///   form of mismatched features (Cauchy -> abs -> Gaussian -> Cauchy) and adds linear variants
+///   for directional quantities (tip 2b).
 /// Every source carries its own machine-readable spec in `// offline-spec:` lines, from which the
 /// reflection step rebuilds what it wrote before.
 #include <elemental/sim/task_spec.hpp>
@@ -35,7 +39,7 @@ namespace elemental::vlm {
 
 /// One feature the offline engineer writes.
 struct offline_feature {
-    enum class form { cauchy, gaussian, linear, aggregate };
+    enum class form { cauchy, gaussian, laplace, linear, aggregate };
     std::string name;
     form kind = form::cauchy;
     std::vector<int> index;
@@ -49,14 +53,15 @@ inline const char* form_name(offline_feature::form f) {
     switch (f) {
     case offline_feature::form::cauchy: return "cauchy";
     case offline_feature::form::gaussian: return "gaussian";
+    case offline_feature::form::laplace: return "laplace";
     case offline_feature::form::linear: return "linear";
     case offline_feature::form::aggregate: return "aggregate";
     }
     return "cauchy";
 }
 inline bool parse_form(const std::string& s, offline_feature::form& f) {
-    for (auto k : {offline_feature::form::cauchy, offline_feature::form::gaussian, offline_feature::form::linear,
-                   offline_feature::form::aggregate})
+    for (auto k : {offline_feature::form::cauchy, offline_feature::form::gaussian, offline_feature::form::laplace,
+                   offline_feature::form::linear, offline_feature::form::aggregate})
         if (s == form_name(k)) {
             f = k;
             return true;
@@ -99,6 +104,7 @@ inline std::string offline_source(const std::vector<offline_feature>& fs) {
             switch (f.kind) {
             case offline_feature::form::cauchy: s << "        f(\"" << f.name << "\") = 1.0f / (1.0f + z * z);\n"; break;
             case offline_feature::form::gaussian: s << "        f(\"" << f.name << "\") = std::exp(-0.5f * z * z);\n"; break;
+            case offline_feature::form::laplace: s << "        f(\"" << f.name << "\") = 1.0f / (1.0f + std::abs(z));\n"; break;
             case offline_feature::form::linear:
                 // Centre 0 and a signed scale: "how far along the demonstration's direction".
                 s << "        f(\"" << f.name << "\") = std::clamp(z, -5.0f, 5.0f);\n";
@@ -249,6 +255,10 @@ public:
                         add_index(l, i, 1.0f);
                         fs.push_back(std::move(l));
                     }
+                } else if (family == 0) {
+                    offline_feature f{base + (near_zero(i) ? "_smallness" : "_closeness"), offline_feature::form::laplace, {}, {}, {}};
+                    add_index(f, i, 1.0f);
+                    fs.push_back(std::move(f));
                 } else {
                     offline_feature f{base + "_closeness", offline_feature::form::cauchy, {}, {}, {}};
                     add_index(f, i, 1.0f);
@@ -288,7 +298,8 @@ public:
                     for (auto& s : g.scale) s *= 0.5f;
                     why << "- " << f.name << ": demo " << d << " vs policy " << p << " (tip 2a): scale narrowed x0.5.\n";
                 } else {
-                    if (g.kind == offline_feature::form::cauchy) g.kind = offline_feature::form::gaussian;
+                    if (g.kind == offline_feature::form::cauchy) g.kind = offline_feature::form::laplace;
+                    else if (g.kind == offline_feature::form::laplace) g.kind = offline_feature::form::gaussian;
                     else if (g.kind == offline_feature::form::gaussian) g.kind = offline_feature::form::cauchy;
                     why << "- " << f.name << ": demo " << d << " vs policy " << p << " (tip 2b): rewritten as "
                         << detail::form_name(g.kind) << ".\n";
@@ -316,6 +327,8 @@ public:
 private:
     /// The demonstration holds this index away from zero (|mean| > sd): e.g. a forward velocity.
     bool directional(int i) const { return std::abs(mean_(i)) > std::max(sd_(i), 1e-3); }
+    /// The demonstration keeps this index around zero.
+    bool near_zero(int i) const { return !directional(i); }
 
     /// Centre and scale of index i for f's form: closeness forms centre on the demo mean with a
     /// scale of 2 sd (floored so a near-constant demo value still gives a usable slope); linear
@@ -325,6 +338,13 @@ private:
         if (f.kind == offline_feature::form::linear) {
             f.center.push_back(0.0f);
             f.scale.push_back(static_cast<float>((mean_(i) < 0 ? -1.0 : 1.0) * std::max(std::abs(mean_(i)), 1e-3)));
+            return;
+        }
+        if (f.kind == offline_feature::form::laplace) {
+            // |z| grows linearly: one demo sd is the natural unit.
+            const double s = std::max({sd_(i), 0.05 * (1.0 + std::abs(mean_(i))), 1e-3}) * widen;
+            f.center.push_back(near_zero(i) ? 0.0f : static_cast<float>(mean_(i)));
+            f.scale.push_back(static_cast<float>(s));
             return;
         }
         const double s = std::max({2.0 * sd_(i), 0.05 * (1.0 + std::abs(mean_(i))), 1e-3}) * widen;
