@@ -21,6 +21,11 @@
 ///
 /// Replayed and cache-served calls report zero tokens and zero cost: nothing was spent on them
 /// (the original usage stays in the exchange file).
+///
+/// Limits: occurrences are counted per session, so a *resumed* run that repeats a prompt it
+/// already sent before the interruption with the very same content (only the no-reflection
+/// ablation does, drafting from the same context each iteration) is answered with the first
+/// recorded reply again rather than the next. Failed calls are not recorded.
 #include <elemental/util/atomic_file.hpp>
 #include <elemental/util/error.hpp>
 #include <elemental/vlm/backend.hpp>
@@ -233,8 +238,8 @@ public:
             if (k >= replies.size() || replies[k].is_null())
                 throw vlm_error("elemental.vlm.replay_miss",
                                 "request " + hash + " was recorded " + std::to_string(replies.size()) +
-                                    " time(s) in " + dir_.path().string() + " and is now asked for the " +
-                                    std::to_string(k + 1) + ". time; the run being replayed made fewer identical calls");
+                                    " time(s) in " + dir_.path().string() + " and this is call number " +
+                                    std::to_string(k + 1) + " of it; the run being replayed made fewer identical calls");
             reply_set r = reply_from_json(replies[k], dir_.exchange_path(hash).string());
             r.request_hash = hash;
             return r;
