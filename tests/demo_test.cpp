@@ -178,6 +178,12 @@ TEST_CASE("save and load round trip, and the same seed gives the same bytes") {
         CHECK(x.timeout == y.timeout);
     }
     CHECK(back.policy == "pd");
+    // Without a spec the layout and the success metric come from the header.
+    const demo_set plain = load_demos(a);
+    REQUIRE(plain.layout.size() == 4);
+    CHECK(plain.layout[2].name == "pole_angle");
+    CHECK(plain.success == success_kind::episode_length);
+    CHECK(plain.trajectories[2].next_obs == d.trajectories[2].next_obs);
     CHECK(back.seed == 7);
     CHECK(back.stats().lengths == d.stats().lengths);
     const json h = json::parse(slurp(a / "demos.json"));
@@ -267,6 +273,22 @@ TEST_CASE("damaged or mismatched demonstrations give one line naming the file an
         CHECK(tag == "elemental.io.demo_header");
         CHECK(one_line(msg));
     }
+}
+
+TEST_CASE("demo and picture settings from JSON: defaults, ranges, unknown keys") {
+    const auto ro = rollout_options::from_json(json{{"num_demos", 3}, {"seed", 9}, {"actions", "sample"}});
+    CHECK(ro.num_demos == 3);
+    CHECK(ro.seed == 9);
+    CHECK(ro.action_mode == "sample");
+    CHECK(rollout_options::from_json(json()).num_demos == 5);
+    CHECK_THROWS_WITH_AS(rollout_options::from_json(json{{"num_demo", 3}}),
+                         "[elemental.config.unknown_key] demos.num_demo is not a known setting", config_error);
+    const auto vo = demo::visual_options::from_json(json{{"kind", "keyframes"}, {"frames", 5}});
+    CHECK(vo.kind == visual_demo_kind::keyframes);
+    CHECK(vo.frames == 5);
+    CHECK_FALSE(demo::visual_options::from_json(json()).kind.has_value());
+    CHECK_THROWS_WITH_AS(demo::visual_options::from_json(json{{"supersample", 8}}),
+                         "[elemental.config.range] visual.supersample = 8 is outside [1, 4]", config_error);
 }
 
 TEST_CASE("text demo: ten evenly subsampled states with the layout's names") {
