@@ -21,7 +21,7 @@ elemental_own_target(bench_ant)
 
 # PPO: minibatch update ns/sample and inference ns/observation (peer: ppo_torch_peer.py).
 add_executable(bench_ppo ppo_bench.cpp)
-target_link_libraries(bench_ppo PRIVATE elemental::elemental benchmark::benchmark)
+target_link_libraries(bench_ppo PRIVATE elemental::physics benchmark::benchmark)
 elemental_own_target(bench_ppo)
 
 # Rendering: ms per 512x512 frame (OSMesa/llvmpipe), per superimposed / keyframe picture, PNG encode.

@@ -12,6 +12,13 @@
 // - BM_ppo_act_single/<obs>/<act>: `ppo::act` on one observation (normalisation, actor forward,
 //   clamp), ns per observation; the inference a controller or a demo rollout does per step.
 // - BM_ppo_act_batch/<obs>/<act>: `ppo::act` on 4096 observations, ns per observation.
+// - BM_ppo_cartpole_epoch/<threads>: one whole training epoch on Cartpole (512 worlds x 16 steps
+//   of rollout through Bullet, then 8 mini-epochs of updates on the 8192 samples), as env
+//   steps/s of training with 1 and 2 environment threads (the update itself runs on one).
+//
+// "page_faults" counts minor page faults per iteration (getrusage): the update and the rollout
+// reuse preallocated buffers, so it should read 0 (DESIGN.md: a fault costs more than the
+// arithmetic of a whole minibatch on these VMs).
 //
 // The data are synthetic (normal observations, actions sampled from the policy itself, so the
 // ratios start near 1); the cost does not depend on the values. benchmarks/ppo_torch_peer.py
@@ -19,8 +26,13 @@
 // (AVX-512) VM the project is developed on.
 #include <elemental/rl/ppo.hpp>
 
+#include <elemental/sim/vec_env.hpp>
+#include <tasks/cartpole/cartpole.hpp>
+
 #include <Eigen/Core>
 #include <benchmark/benchmark.h>
+
+#include <sys/resource.h>
 
 #include <cmath>
 
@@ -73,6 +85,17 @@ struct fixture {
     ppo_minibatch minibatch() const { return {obs, actions, mu, nlp, adv, ret, val, old_log_std}; }
 };
 
+long minor_faults() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return u.ru_minflt;
+}
+
+void page_faults(benchmark::State& state, long before) {
+    state.counters["page_faults"] =
+        benchmark::Counter(static_cast<double>(minor_faults() - before), benchmark::Counter::kAvgIterations);
+}
+
 void per_sample(benchmark::State& state, int n) {
     state.counters["per_sample"] =
         benchmark::Counter(static_cast<double>(n), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
@@ -83,10 +106,13 @@ void BM_ppo_update(benchmark::State& state) {
     Eigen::setNbThreads(1);
     fixture f(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)), batch);
     const auto mb = f.minibatch();
+    f.agent.update_minibatch(mb); // first touch of the workspaces
+    const long faults = minor_faults();
     for (auto _ : state) {
         auto l = f.agent.update_minibatch(mb);
         benchmark::DoNotOptimize(l.total);
     }
+    page_faults(state, faults);
     per_sample(state, batch);
 }
 
@@ -125,11 +151,29 @@ void BM_ppo_act_batch(benchmark::State& state) {
     per_sample(state, batch);
 }
 
+void BM_ppo_cartpole_epoch(benchmark::State& state) {
+    Eigen::setNbThreads(1);
+    const int threads = static_cast<int>(state.range(0));
+    vec_env<tasks::cartpole> env({}, {.num_envs = 512, .threads = threads, .seed = 42});
+    ppo agent(4, 1, {}, 42);
+    const reward_fn gt = [](const step_batch& b, Eigen::VectorXf& r) { r = b.reward; };
+    agent.train(env, gt, {2}); // buffers sized and touched
+    const long faults = minor_faults();
+    for (auto _ : state) {
+        auto rep = agent.train(env, gt, {1});
+        benchmark::DoNotOptimize(rep.final_reward);
+    }
+    page_faults(state, faults);
+    state.counters["env_steps_per_s"] =
+        benchmark::Counter(512.0 * 16, benchmark::Counter::kIsIterationInvariantRate);
+}
+
 } // namespace
 
 BENCHMARK(BM_ppo_update)->ArgNames({"obs", "act"})->Args({60, 8})->Args({4, 1});
 BENCHMARK(BM_ppo_loss)->ArgNames({"obs", "act"})->Args({60, 8})->Args({4, 1});
 BENCHMARK(BM_ppo_act_single)->ArgNames({"obs", "act"})->Args({60, 8})->Args({4, 1});
 BENCHMARK(BM_ppo_act_batch)->ArgNames({"obs", "act"})->Args({60, 8})->Args({4, 1});
+BENCHMARK(BM_ppo_cartpole_epoch)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

@@ -5,6 +5,7 @@ set -euo pipefail
 export DEBIAN_FRONTEND=noninteractive
 pkgs=(
   libmujoco-dev            # benchmarks/ant_bench.cpp: the same Ant in MuJoCo 2.2.2
+  python3-torch            # benchmarks/ppo_torch_peer.py: the same PPO update in PyTorch 1.13
 )
 need=()
 for p in "${pkgs[@]}"; do
