@@ -313,7 +313,9 @@ private:
             log(std::string("  failed at run time: ") + e.what());
             if (!dir_.exists(cdir + "/feedback.txt")) dir_.write(cdir + "/feedback.txt", "");
         }
-        res["wall_seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        // Timing lives beside the result, not in it: a resumed run's summary equals an uninterrupted one's.
+        dir_.write_json(cdir + "/timing.json",
+                        {{"wall_seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}});
         dir_.write_json(cdir + "/result.json", res);
         return res;
     }
@@ -349,6 +351,7 @@ private:
         Eigen::VectorXd recent_reward(keep);
         long recent_n = 0;
         episode_feature_accumulator train_acc(nf, cfg_.train_envs);
+        pearson train_corr;  // learned vs ground-truth reward on the last IRL iteration's training states
         Eigen::MatrixXf phi_buf;
         const reward_fn learned = [&](const step_batch& b, Eigen::VectorXf& out) {
             phi.compute(b.next_obs, phi_buf);
@@ -358,6 +361,7 @@ private:
             recent_reward(slot) = static_cast<double>(out.mean());
             ++recent_n;
             if (cfg_.counts_from_training) train_acc.add(phi_buf, b.done);
+            for (Eigen::Index i = 0; i < out.size(); ++i) train_corr.add(out[i], b.reward[i]);
         };
         const act_fn act = [&opt](const Eigen::MatrixXf& o, Eigen::MatrixXf& a) { opt.act(o, a); };
 
@@ -366,6 +370,7 @@ private:
         for (int m = 0; m < cfg_.irl.iterations; ++m) {
             recent_n = 0;
             train_acc.reset(nf, cfg_.train_envs);
+            train_corr = pearson{};
             last_report = opt.train(*train_env, learned, train_budget{cfg_.policy_epochs});
             Eigen::MatrixXd pol_sums;
             std::vector<int> pol_len;
@@ -434,6 +439,7 @@ private:
         res["eval"] = {{"success", num_or_null(fin.success)},
                        {"episode_length", fin.episode_length},
                        {"reward_correlation", num_or_null(fin.reward_correlation)},
+                       {"reward_correlation_training", num_or_null(train_corr.value())},
                        {"irl_reward", fin.irl_reward},
                        {"gt_reward", fin.gt_reward},
                        {"demo_match", match},
