@@ -84,6 +84,7 @@ TEST_CASE("cold compile, then a cache hit with the same key; the layout of the c
     CHECK(fs::exists(root / "modules" / (cold.key + ".so")));
     CHECK(fs::exists(root / "modules" / (cold.key + ".cpp")));
     CHECK(count_entries(root / "tmp") == 0);
+    CHECK(count_entries(root / "compilers") == 1); // the identity, remembered for the next process
     // The private include directory holds the API header (and its PCH) only.
     REQUIRE(count_entries(root / "include") == 1);
     const auto inc = fs::directory_iterator(root / "include")->path() / "elemental";

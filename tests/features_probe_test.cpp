@@ -373,7 +373,7 @@ TEST_CASE("nothing left behind: no child process, no build directory, nothing ou
     CHECK(fs::is_empty(root / "tmp"));
     for (const auto& e : fs::directory_iterator(root)) {
         const auto n = e.path().filename().string();
-        CHECK((n == "include" || n == "modules" || n == "tmp"));
+        CHECK((n == "compilers" || n == "include" || n == "modules" || n == "tmp"));
     }
     CHECK_FALSE(fs::exists("leak.txt"));
 }

@@ -294,8 +294,12 @@ int32_t discover(const float* obs, const float* act, char* names, int32_t names_
     return ELEMENTAL_STATUS_OK;
 }
 
+// `flatten` inlines the model's function (and its helpers) into the batch loop, so the
+// `Features` object dissolves into registers and `f("name") = v` costs what a direct store
+// costs: the model's function has external linkage and is not declared inline, so -O2 alone
+// would call it per observation with the named_outputs state in memory.
 template <auto Fn, int ObsDim, int ActDim>
-int32_t compute(const float* obs, const float* act, int64_t n, const char* names, int32_t num_outputs, float* out,
+[[gnu::flatten]] int32_t compute(const float* obs, const float* act, int64_t n, const char* names, int32_t num_outputs, float* out,
                 int64_t* where, int32_t* slot, char* message, int32_t message_capacity) noexcept {
     using C = contract_call<Fn>;
     copy_message(message, message_capacity, "");

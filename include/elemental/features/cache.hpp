@@ -7,6 +7,7 @@
 ///                                                      per (compiler, flags, header text)
 ///     modules/<sha256>.so                              a compiled module
 ///     modules/<sha256>.cpp                             the translation unit it was built from
+///     compilers/<hash>.txt                             a compiler's identity (version, -march)
 ///     tmp/<unique>/                                    private build directories
 ///
 /// The key of a module is the SHA-256 of (ABI version, compiler identity, flags, API header,

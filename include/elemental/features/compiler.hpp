@@ -21,7 +21,11 @@
 #include <elemental/util/atomic_file.hpp>
 #include <elemental/util/config.hpp>
 
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <map>
 #include <mutex>
@@ -167,14 +171,24 @@ public:
         return f;
     }
 
-    /// Compiler version and resolved target CPU (part of every cache key). Queried once per
-    /// process and compiler.
+    /// Compiler version and resolved target CPU (part of every cache key). Asking the compiler
+    /// costs two runs of it (~50 ms), so the answer is remembered per process and on disk under
+    /// `<cache>/compilers/`, keyed by the compiler binary (resolved path, size, mtime, inode)
+    /// and, with -march=native, the host and CPU model: a fresh process's cache hit stays a
+    /// file lookup and a dlopen.
     [[nodiscard]] const std::string& compiler_identity() const {
         static std::mutex m;
         static std::map<std::string, std::string> known;
         const std::string k = opt_.compiler + (opt_.march_native ? "|native" : "");
         std::lock_guard lock(m);
         if (auto it = known.find(k); it != known.end()) return it->second;
+        const std::string stamp = binary_stamp();
+        const auto remembered = root_ / "compilers" / (sha256_hex(stamp).substr(0, 32) + ".txt");
+        std::error_code ec;
+        if (!stamp.empty() && std::filesystem::exists(remembered, ec)) {
+            std::string id = read_file(remembered);
+            if (!id.empty()) return known.emplace(k, id).first->second;
+        }
         process_result v;
         try {
             v = run_process({opt_.compiler, "--version"}, {}, 30);
@@ -198,6 +212,7 @@ public:
                 id += " " + squeezed;
             }
         }
+        if (!stamp.empty()) write_file_atomic(remembered, id);
         return known.emplace(k, id).first->second;
     }
 
@@ -281,6 +296,45 @@ public:
     }
 
 private:
+    /// What identifies the compiler binary on this machine: its resolved path, size, mtime and
+    /// inode, plus the host name and CPU model when -march=native is on. Empty if not found.
+    [[nodiscard]] std::string binary_stamp() const {
+        std::filesystem::path exe = opt_.compiler;
+        if (opt_.compiler.find('/') == std::string::npos) {
+            exe.clear();
+            const char* path = std::getenv("PATH");
+            std::string_view rest = path != nullptr ? path : "/usr/bin:/bin";
+            while (!rest.empty() && exe.empty()) {
+                const auto colon = rest.find(':');
+                const std::string dir(rest.substr(0, colon));
+                rest = colon == std::string_view::npos ? std::string_view() : rest.substr(colon + 1);
+                const auto cand = std::filesystem::path(dir.empty() ? "." : dir) / opt_.compiler;
+                if (::access(cand.c_str(), X_OK) == 0) exe = cand;
+            }
+        }
+        std::error_code ec;
+        const auto real = std::filesystem::canonical(exe, ec);
+        struct stat st {};
+        if (exe.empty() || ec || ::stat(real.c_str(), &st) != 0) return {};
+        std::string s = real.string() + "|" + std::to_string(st.st_size) + "|" + std::to_string(st.st_mtime) + "|" +
+                        std::to_string(st.st_ino) + "|" + std::to_string(st.st_dev);
+        if (opt_.march_native) {
+            char host[256] = {};
+            ::gethostname(host, sizeof host - 1);
+            s += std::string("|") + host;
+            try {
+                const std::string info = read_file("/proc/cpuinfo");
+                const auto p = info.find("model name");
+                if (p != std::string::npos) s += "|" + info.substr(p, info.find('\n', p) - p);
+                const auto f = info.find("\nflags");
+                if (f != std::string::npos) s += "|" + sha256_hex(info.substr(f, info.find('\n', f + 1) - f));
+            } catch (const io_error&) {
+                s += "|no-cpuinfo";
+            }
+        }
+        return s;
+    }
+
     static std::string fmt(double x) {
         char b[32];
         std::snprintf(b, sizeof b, "%g", x);
