@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """The PyTorch peer of benchmarks/ppo_bench.cpp: the same PPO minibatch update and the same
 single-observation inference, on ONE thread (torch.set_num_threads(1)), so the two can be read
 side by side.
@@ -10,13 +10,19 @@ actor on one observation under no_grad, clamped to [-1, 1] (the observation norm
 elemental does first is left out here, which favours PyTorch slightly).
 
 Install PyTorch with scripts/install-bench-deps.sh (Debian's python3-torch, 1.13 + OpenBLAS).
-Run: python3 benchmarks/ppo_torch_peer.py [--seconds 2]
+Run: /usr/bin/python3 benchmarks/ppo_torch_peer.py [--seconds 2]   (Debian's Python, where python3-torch lives)
 """
 import argparse
 import math
+import os
 import time
 
-import torch
+# One thread everywhere: PyTorch's intra-op pool and the BLAS underneath it (OpenBLAS otherwise
+# starts a thread per core and spins them against each other).
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(var, "1")
+
+import torch  # noqa: E402
 import torch.nn as nn
 
 
@@ -62,14 +68,15 @@ def update(model, opt, b, e_clip=0.2, critic_coef=4.0, entropy_coef=0.0, bounds_
 
 
 def timed(fn, seconds):
+    """CPU seconds per call (the process's CPU time, as Google Benchmark's CPU column, so a
+    loaded machine inflates neither side), measured for about `seconds` of wall time."""
     fn()  # warm up
-    n, t0 = 0, time.perf_counter()
+    n, t0, c0 = 0, time.perf_counter(), time.process_time()
     while True:
         fn()
         n += 1
-        t = time.perf_counter() - t0
-        if t >= seconds:
-            return t / n
+        if time.perf_counter() - t0 >= seconds:
+            return (time.process_time() - c0) / n
 
 
 def main():
@@ -78,6 +85,7 @@ def main():
     ap.add_argument("--batch", type=int, default=4096)
     args = ap.parse_args()
     torch.set_num_threads(1)
+    torch.set_num_interop_threads(1)
     torch.manual_seed(7)
     print(f"PyTorch {torch.__version__}, 1 thread, batch {args.batch}")
     for obs_dim, act_dim in ((60, 8), (4, 1)):

@@ -6,6 +6,7 @@ export DEBIAN_FRONTEND=noninteractive
 pkgs=(
   libmujoco-dev            # benchmarks/ant_bench.cpp: the same Ant in MuJoCo 2.2.2
   python3-torch            # benchmarks/ppo_torch_peer.py: the same PPO update in PyTorch 1.13
+  libopenblas0-pthread     # ... on OpenBLAS (without it Debian's torch runs on the reference BLAS, ~4x slower)
 )
 need=()
 for p in "${pkgs[@]}"; do

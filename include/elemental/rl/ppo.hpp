@@ -21,7 +21,9 @@
 /// - Separate actor and critic networks (rl_games' Cartpole config shares one trunk): the brief
 ///   of this framework asks for a separate critic, and it keeps the critic's 4x-weighted loss
 ///   from pulling on the policy's features.
-/// - ReLU by default (rl_games: ELU); `"activation": "elu"` restores theirs.
+/// - ReLU by default (rl_games: ELU); `"activation": "elu"` restores theirs, and
+///   tasks/cartpole/config.json does: on our Bullet Cartpole, ReLU solved every seed tried but
+///   on 2 of 6 degraded after ~60 epochs (the cart drifts off the rail), ELU kept 499 on all 7.
 /// - Observation statistics are updated once per epoch with the rollout's observations; rl_games
 ///   updates them on every training forward pass, i.e. mini_epochs times on the same data.
 /// - The time-limit bootstrap uses the value of the terminal observation (our environments
