@@ -16,6 +16,7 @@ pkgs=(
   libstb-dev               # PNG encoding (stb_image_write)
   libcurl4-openssl-dev     # the OpenAI-compatible client
   libcpp-httplib-dev       # a real HTTP server for the client tests
+  chromium                 # headless browser: the report test renders the HTML page
 )
 need=()
 for p in "${pkgs[@]}"; do
