@@ -15,6 +15,8 @@
 
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+
 using namespace elemental;
 
 namespace {
@@ -95,18 +97,22 @@ void snapshot(benchmark::State& state) {
     for (auto _ : state) benchmark::DoNotOptimize(render::snapshot_of(env.world(0)).objects.data());
 }
 
+/// The fastest repetition: on a shared machine the other tenants only ever add time, so with
+/// --benchmark_repetitions=N the minimum is the best estimate of the renderer's own cost.
+double fastest(const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); }
+
 } // namespace
 
 BENCHMARK(frame<tasks::cartpole>)->Name("frame_512/cartpole")->ArgNames({"supersample", "new_view"})
-    ->ArgsProduct({{1, 2, 3}, {1, 0}})->UseRealTime()->Unit(benchmark::kMillisecond);
+    ->ArgsProduct({{1, 2, 3}, {1, 0}})->UseRealTime()->ComputeStatistics("min", fastest)->Unit(benchmark::kMillisecond);
 BENCHMARK(frame<tasks::ant>)->Name("frame_512/ant")->ArgNames({"supersample", "new_view"})
-    ->ArgsProduct({{1, 2, 3}, {1, 0}})->UseRealTime()->Unit(benchmark::kMillisecond);
+    ->ArgsProduct({{1, 2, 3}, {1, 0}})->UseRealTime()->ComputeStatistics("min", fastest)->Unit(benchmark::kMillisecond);
 BENCHMARK(picture<tasks::cartpole>)->Name("picture_512/cartpole")->ArgName("keyframes")->Arg(0)->Arg(1)
-    ->UseRealTime()->Unit(benchmark::kMillisecond);
+    ->UseRealTime()->ComputeStatistics("min", fastest)->Unit(benchmark::kMillisecond);
 BENCHMARK(picture<tasks::ant>)->Name("picture_512/ant")->ArgName("keyframes")->Arg(0)
-    ->UseRealTime()->Unit(benchmark::kMillisecond);
-BENCHMARK(superimpose_only)->Name("superimpose_only_512x8")->UseRealTime()->Unit(benchmark::kMillisecond);
-BENCHMARK(png_encode)->Name("png_encode_512")->UseRealTime()->Unit(benchmark::kMillisecond);
+    ->UseRealTime()->ComputeStatistics("min", fastest)->Unit(benchmark::kMillisecond);
+BENCHMARK(superimpose_only)->Name("superimpose_only_512x8")->UseRealTime()->ComputeStatistics("min", fastest)->Unit(benchmark::kMillisecond);
+BENCHMARK(png_encode)->Name("png_encode_512")->UseRealTime()->ComputeStatistics("min", fastest)->Unit(benchmark::kMillisecond);
 BENCHMARK(snapshot<tasks::cartpole>)->Name("snapshot/cartpole")->Unit(benchmark::kNanosecond);
 BENCHMARK(snapshot<tasks::ant>)->Name("snapshot/ant")->Unit(benchmark::kNanosecond);
 
