@@ -14,3 +14,9 @@ add_executable(fake_vlm_server fake_vlm_server.cpp)
 set_target_properties(fake_vlm_server PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 target_link_libraries(fake_vlm_server PRIVATE elemental::elemental PkgConfig::elemental_httplib CLI11::CLI11)
 elemental_own_target(fake_vlm_server)
+
+# The "add your own task" example: a user-defined Bullet task run through ElementalLoop.
+add_executable(custom_task custom_task.cpp)
+set_target_properties(custom_task PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+target_link_libraries(custom_task PRIVATE elemental::elemental elemental::physics elemental::vlm CLI11::CLI11)
+elemental_own_target(custom_task)

@@ -55,3 +55,11 @@ add_test(NAME install.find_package
          COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -DBINARY_DIR=${CMAKE_BINARY_DIR}
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_check
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/check.cmake)
+
+# The examples run as tests (CI builds and runs them).
+if(TARGET custom_task)
+  # A fresh run directory every time (an existing one would be resumed, not recomputed).
+  set(custom_run ${CMAKE_CURRENT_BINARY_DIR}/custom_task_run)
+  add_test(NAME example.custom_task
+           COMMAND sh -c "rm -rf '${custom_run}' && XDG_CACHE_HOME='${CMAKE_CURRENT_BINARY_DIR}/jit_cache' '$<TARGET_FILE:custom_task>' --out '${custom_run}'")
+endif()
