@@ -384,27 +384,35 @@ TEST_CASE("visual demo of the cartpole: cart and pole plainly visible, nothing c
 TEST_CASE("`elemental demos` writes five demonstrations and the pictures; the same seed, the same bytes") {
     const std::string cli = ELEMENTAL_CLI_PATH;
     REQUIRE_FALSE(cli.empty());
-    const fs::path a = scratch("cli_a"), b = scratch("cli_b"), c = scratch("cli_c");
-    auto run = [&](const fs::path& out, int seed) {
-        const std::string cmd = cli + " demos --task cartpole --out " + out.string() +
-                                " --policy linear:0.02,0.05,0.5,0.1 --seed " + std::to_string(seed) + " > " +
-                                (out / "log.txt").string() + " 2>&1";
+    const fs::path a = scratch("cli_a"), b = scratch("cli_b"), c = scratch("cli_c"), l = scratch("cli_linear");
+    auto run = [&](const fs::path& out, int seed, const std::string& extra) {
+        const std::string cmd = cli + " demos --task cartpole --out " + out.string() + " --seed " + std::to_string(seed) +
+                                extra + " > " + (out / "log.txt").string() + " 2>&1";
         return std::system(cmd.c_str());
     };
-    REQUIRE(run(a, 1) == 0);
-    REQUIRE(run(b, 1) == 0);
-    REQUIRE(run(c, 2) == 0);
+    // The default policy is the task's committed expert, tasks/cartpole/expert.json.
+    REQUIRE(run(a, 1, "") == 0);
+    REQUIRE(run(b, 1, "") == 0);
+    REQUIRE(run(c, 2, "") == 0);
     const demo_set d = load_demos(a, cartpole_spec());
     CHECK(d.size() == 5);
-    CHECK(d.policy == "linear:0.02,0.05,0.5,0.1");
-    for (const char* f : {"demos.json", "observations.npy", "actions.npy", "visual_demo.png", "random_visual_demo.png",
+    CHECK(d.policy == "tasks/cartpole/expert.json");
+    CHECK(d.stats().mean_length > 450); // the expert balances (its own evaluation: 499)
+    for (const char* f : {"demos.json", "observations.npy", "next_observations.npy", "actions.npy", "rewards.npy",
+                          "success.npy", "episode_lengths.npy", "visual_demo.png", "random_visual_demo.png",
                           "text_demo.txt"}) {
         CAPTURE(f);
         REQUIRE(fs::exists(a / f));
         CHECK(slurp(a / f) == slurp(b / f));
     }
+    CHECK(slurp(a / "observations.npy") != slurp(c / "observations.npy"));
     CHECK(slurp(a / "visual_demo.png") != slurp(c / "visual_demo.png"));
     CHECK(slurp(a / "visual_demo.png").compare(0, 8, "\x89PNG\r\n\x1a\n") == 0);
+    // A hand-written controller instead of the expert.
+    REQUIRE(run(l, 1, " --policy linear:0.02,0.05,0.5,0.1 --num 2") == 0);
+    const demo_set lin = load_demos(l, cartpole_spec());
+    CHECK(lin.size() == 2);
+    CHECK(lin.policy == "linear:0.02,0.05,0.5,0.1");
     // A bad policy argument is one clear line and a failing exit code.
     const std::string bad = cli + " demos --task cartpole --out " + c.string() + " --policy linear:1,2 2> " +
                             (c / "err.txt").string();
