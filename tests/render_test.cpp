@@ -137,6 +137,17 @@ TEST_CASE("a cartpole frame shows cart and pole inside the image, distinct from 
     CHECK(std::sqrt(dist) > 60);
     // Same input, same pixels.
     CHECK(r.draw(s, v).rgba == img.rgba);
+    // The cached background follows the view: after drawing another view, a frame equals the
+    // one a fresh renderer draws.
+    view other = v;
+    camera_hint side;
+    side.azimuth_deg = 40;
+    other.camera = frame_box(s.robot_bounds, side, 1.0);
+    const image moved = r.draw(s, other);
+    CHECK(moved.rgba != img.rgba);
+    renderer fresh(256, 256, 2);
+    CHECK(fresh.draw(s, other).rgba == moved.rgba);
+    CHECK(r.draw(s, v).rgba == img.rgba);
 }
 
 TEST_CASE("supersampling keeps a 4 cm pole visible when the camera is far away") {

@@ -449,12 +449,6 @@ private:
         [[nodiscard]] bool empty() const noexcept { return x1 <= x0 || y1 <= y0; }
     };
 
-    image downsample() const {
-        image out(width_, height_);
-        downsample_into(out, {0, 0, width_, height_});
-        return out;
-    }
-
     void downsample_into(image& out, const region& r) const {
         switch (ss_) {
         case 1: box_filter<1>(ctx_.pixels(), ctx_.width(), out, r); break;
