@@ -203,19 +203,15 @@ public:
     /// Forward pass on the columns of `x` (in x n, n <= ws.cols); the output is `ws.output(n)`.
     void forward(const Eigen::Ref<const Eigen::MatrixXf>& x, workspace& ws) const {
         const Eigen::Index n = x.cols();
+        if (n == 1) {
+            forward_one(x.col(0), ws);
+            return;
+        }
         for (int l = 0; l < num_layers(); ++l) {
             const bool last = l == num_layers() - 1;
             auto y = last ? ws.out.leftCols(n) : ws.hidden[static_cast<std::size_t>(l)].leftCols(n);
-            if (n == 1) {
-                // One observation (inference in a control loop): straight to GEMV, skipping the
-                // matrix product's run-time dispatch.
-                if (l == 0) y.col(0).noalias() = weight(0) * x.col(0);
-                else y.col(0).noalias() = weight(l) * ws.hidden[static_cast<std::size_t>(l - 1)].col(0);
-            } else if (l == 0) {
-                y.noalias() = weight(0) * x;
-            } else {
-                y.noalias() = weight(l) * ws.hidden[static_cast<std::size_t>(l - 1)].leftCols(n);
-            }
+            if (l == 0) y.noalias() = weight(0) * x;
+            else y.noalias() = weight(l) * ws.hidden[static_cast<std::size_t>(l - 1)].leftCols(n);
             if (last) {
                 y.colwise() += bias(l);
                 break;
@@ -268,6 +264,26 @@ public:
     }
 
 private:
+    // One observation (inference in a control loop): vector products and vector expressions
+    // throughout, skipping the matrix product's run-time dispatch and the broadcasts.
+    void forward_one(const Eigen::Ref<const Eigen::VectorXf>& x, workspace& ws) const {
+        for (int l = 0; l < num_layers(); ++l) {
+            const bool last = l == num_layers() - 1;
+            auto y = last ? ws.out.col(0) : ws.hidden[static_cast<std::size_t>(l)].col(0);
+            if (l == 0) y.noalias() = weight(0) * x;
+            else y.noalias() = weight(l) * ws.hidden[static_cast<std::size_t>(l - 1)].col(0);
+            if (last) {
+                y += bias(l);
+                break;
+            }
+            switch (act_) {
+            case activation::relu: y = (y + bias(l)).cwiseMax(0.0f); break;
+            case activation::elu: y = (y + bias(l)).unaryExpr(detail::elu_forward_op{}); break;
+            case activation::tanh: y = (y + bias(l)).array().tanh().matrix(); break;
+            }
+        }
+    }
+
     activation act_ = activation::relu;
     std::vector<int> sizes_;
     std::vector<Eigen::Index> w_off_, b_off_;

@@ -80,7 +80,10 @@ public:
     template <class In, class Out>
     void normalize(const Eigen::MatrixBase<In>& x, const Eigen::MatrixBase<Out>& out_) const {
         auto& out = const_cast<Eigen::MatrixBase<Out>&>(out_);
-        out = ((x.colwise() - mean_f_).array().colwise() * inv_std_f_.array()).cwiseMax(-clip_).cwiseMin(clip_).matrix();
+        if (x.cols() == 1) // one observation: a vector expression, no broadcast
+            out.col(0) = ((x.col(0) - mean_f_).array() * inv_std_f_.array()).cwiseMax(-clip_).cwiseMin(clip_).matrix();
+        else
+            out = ((x.colwise() - mean_f_).array().colwise() * inv_std_f_.array()).cwiseMax(-clip_).cwiseMin(clip_).matrix();
     }
     /// out = clamp(x, -clip, clip) * sqrt(var + eps) + mean, the inverse of `normalize`.
     template <class In, class Out>
