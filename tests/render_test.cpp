@@ -148,6 +148,10 @@ TEST_CASE("a cartpole frame shows cart and pole inside the image, distinct from 
     renderer fresh(256, 256, 2);
     CHECK(fresh.draw(s, other).rgba == moved.rgba);
     CHECK(r.draw(s, v).rgba == img.rgba);
+    // A background is background only: no coverage left over from earlier frames.
+    other.draw_robot = false;
+    const image bg = r.draw(s, other);
+    CHECK(covered(bg, 1) == 0);
 }
 
 TEST_CASE("supersampling keeps a 4 cm pole visible when the camera is far away") {

@@ -100,9 +100,9 @@ public:
         setup_view(v);
         glEnable(GL_SCISSOR_TEST);
         glScissor(r.x0 * ss_, (height_ - r.y1) * ss_, (r.x1 - r.x0) * ss_, (r.y1 - r.y0) * ss_);
+        glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE); // before the clear: the mask applies to it
         glClearColor(0, 0, 0, 0);
         glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-        glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
         glEnable(GL_DEPTH_TEST);
         glEnable(GL_LIGHTING);
         glEnable(GL_FOG);
@@ -168,6 +168,7 @@ private:
         glClearColor(style_.sky_horizon[0], style_.sky_horizon[1], style_.sky_horizon[2], 0.0f);
         glEnable(GL_SCISSOR_TEST);
         glScissor(0, 0, width_, height_);
+        glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE); // clear alpha too: background coverage is 0
         glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
         glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_FALSE);
         glEnable(GL_DEPTH_TEST);
