@@ -150,8 +150,8 @@ TEST_CASE("a cartpole frame shows cart and pole inside the image, distinct from 
     CHECK(r.draw(s, v).rgba == img.rgba);
     // A background is background only: no coverage left over from earlier frames.
     other.draw_robot = false;
-    const image bg = r.draw(s, other);
-    CHECK(covered(bg, 1) == 0);
+    const image background = r.draw(s, other);
+    CHECK(covered(background, 1) == 0);
 }
 
 TEST_CASE("supersampling keeps a 4 cm pole visible when the camera is far away") {
