@@ -159,6 +159,7 @@ public:
 
     /// Runs (or resumes) the whole protocol; returns the summary also written to summary.json.
     json run() {
+        dir_.remove_stale_temporaries();
         json iterations = json::array();
         std::string best_reply, best_feedback;
         json best_overall;

@@ -8,6 +8,8 @@
 
 #include <filesystem>
 #include <string>
+#include <system_error>
+#include <vector>
 
 namespace elemental {
 
@@ -24,6 +26,17 @@ public:
     void write_json(const std::string& rel, const json& j) const { write(rel, j.dump(2) + "\n"); }
     [[nodiscard]] std::string read(const std::string& rel) const { return read_file(root_ / rel); }
     [[nodiscard]] json read_json(const std::string& rel) const { return read_json_file(root_ / rel); }
+
+    /// Removes the temporaries of atomic writes that a killed process left behind (a run
+    /// directory has one writer at a time, so at start-up every temporary is stale).
+    void remove_stale_temporaries() const {
+        std::error_code ec;
+        std::vector<std::filesystem::path> stale;
+        for (auto it = std::filesystem::recursive_directory_iterator(root_, ec); !ec && it != std::filesystem::recursive_directory_iterator();
+             it.increment(ec))
+            if (it->is_regular_file() && it->path().filename().string().find(".tmp.") != std::string::npos) stale.push_back(it->path());
+        for (const auto& p : stale) std::filesystem::remove(p, ec);
+    }
 
     /// Appends one line to a JSON-lines log (rewritten atomically: logs here are small).
     void append_line(const std::string& rel, const std::string& line) const {

@@ -1,0 +1,119 @@
+// `elemental run` end to end through the real command: kill -9 in the middle of a run, then
+// --resume gives the same summary as an uninterrupted run with the same seed; bad input gets
+// one clear line and a non-zero exit.
+#include <elemental/util/atomic_file.hpp>
+#include <elemental/util/config.hpp>
+
+#include <doctest/doctest.h>
+
+#include <chrono>
+#include <fcntl.h>
+#include <csignal>
+#include <filesystem>
+#include <string>
+#include <sys/wait.h>
+#include <thread>
+#include <unistd.h>
+#include <vector>
+
+namespace fs = std::filesystem;
+using elemental::json;
+
+namespace {
+
+const std::string cli = ELEMENTAL_CLI_PATH;
+
+fs::path scratch(const std::string& name) {
+    auto p = fs::temp_directory_path() / ("elemental_cli_test_" + std::to_string(::getpid()) + "_" + name);
+    fs::remove_all(p);
+    fs::create_directories(p);
+    return p;
+}
+
+pid_t spawn(const std::vector<std::string>& args, const fs::path& log) {
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+        const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        ::dup2(fd, 1);
+        ::dup2(fd, 2);
+        std::vector<char*> argv;
+        for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+        argv.push_back(nullptr);
+        ::execv(argv[0], argv.data());
+        ::_exit(127);
+    }
+    return pid;
+}
+
+int wait_exit(pid_t pid) {
+    int st = 0;
+    ::waitpid(pid, &st, 0);
+    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+}
+
+std::vector<std::string> run_args(const fs::path& out) {
+    return {cli, "run", "--task", "cartpole", "--iterations", "2", "--samples", "2", "--irl-iterations", "2",
+            "--policy-epochs", "10", "--seed", "5", "--out", out.string()};
+}
+
+} // namespace
+
+TEST_CASE("kill -9 in the middle, then --resume: the same summary as an uninterrupted run") {
+    REQUIRE_MESSAGE(!cli.empty(), "the elemental command is built with the tests");
+    const auto dir = scratch("resume");
+    ::setenv("XDG_CACHE_HOME", (dir / "cache").c_str(), 1);
+    const fs::path a = dir / "a", b = dir / "b";
+    REQUIRE(wait_exit(spawn(run_args(a), dir / "a.log")) == 0);
+
+    const pid_t pid = spawn(run_args(b), dir / "b.log");
+    // Kill once the first candidate is complete and before the last one is.
+    bool killed = false;
+    for (int i = 0; i < 1200 && !killed; ++i) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        if (fs::exists(b / "iter_0/sample_0/result.json")) {
+            ::kill(pid, SIGKILL);
+            killed = true;
+        }
+    }
+    const int rc = wait_exit(pid);
+    REQUIRE(killed);
+    CHECK(rc == 128 + SIGKILL);
+    CHECK_FALSE(fs::exists(b / "summary.json"));
+    REQUIRE(wait_exit(spawn({cli, "run", "--resume", b.string()}, dir / "b2.log")) == 0);
+    const std::string resumed_log = elemental::read_file(dir / "b2.log");
+    CHECK(resumed_log.find("done before, loaded") != std::string::npos);
+    json sa = elemental::read_json_file(a / "summary.json");
+    json sb = elemental::read_json_file(b / "summary.json");
+    // Wall time is the one thing a resumed run cannot share with an uninterrupted one.
+    sa.erase("wall_seconds");
+    sb.erase("wall_seconds");
+    CHECK(sa == sb);
+    // No temporary file left behind by the atomic writes.
+    for (const auto& e : fs::recursive_directory_iterator(b)) CHECK(e.path().string().find(".tmp.") == std::string::npos);
+    ::unsetenv("XDG_CACHE_HOME");
+    fs::remove_all(dir);
+}
+
+TEST_CASE("bad input: one clear line naming the value, non-zero exit") {
+    const auto dir = scratch("bad");
+    auto one = [&](std::vector<std::string> args, const std::string& expect) {
+        args.insert(args.begin(), cli);
+        const int rc = wait_exit(spawn(args, dir / "out.log"));
+        const std::string out = elemental::read_file(dir / "out.log");
+        CHECK_MESSAGE(rc != 0, out);
+        CHECK_MESSAGE(out.find(expect) != std::string::npos, out);
+        CHECK(out.find("terminate called") == std::string::npos);
+    };
+    one({"run", "--task", "pendulum", "--out", (dir / "r1").string()}, "[elemental.config.unknown_task] unknown task \"pendulum\"");
+    elemental::write_file_atomic(dir / "broken.json", "{\"loop\": {\"samples\": 3,}}");
+    one({"run", "--task", "cartpole", "--config", (dir / "broken.json").string(), "--out", (dir / "r2").string()},
+        "[elemental.config.json]");
+    elemental::write_file_atomic(dir / "range.json", "{\"loop\": {\"samples\": 0}}");
+    one({"run", "--task", "cartpole", "--config", (dir / "range.json").string(), "--out", (dir / "r3").string()},
+        "loop.samples = 0 is outside");
+    one({"run", "--resume", (dir / "nothing").string()}, "[elemental.run.resume]");
+    one({"run", "--task", "cartpole", "--variant", "low_gravity", "--out", (dir / "r4").string()},
+        "[elemental.config.unknown_key] task.variant");
+    one({"report", (dir / "nothing").string()}, "is not a directory");
+    fs::remove_all(dir);
+}
