@@ -9,7 +9,9 @@
 // morphology, masses, damping, armature, gear, friction and collision filter, stepped the same way
 // (mj_step twice at 1/120 s per control step) with the same actions and the same reset rule (torso
 // below 0.31 m or 1000 steps); physics only, so the comparison is conservative for Bullet. After the
-// runs the program prints Bullet / MuJoCo per thread count. items_per_second = control steps.
+// runs the program prints Bullet / MuJoCo per thread count. items_per_second = control steps per
+// wall second; per_cpu_s = control steps per CPU second of the process (the rate of one busy core,
+// the figure to read when the machine is shared). The ratio line uses both.
 // The README's figures were taken on the project's 2-core Debian 12 VM (see README, "Performance").
 #include <elemental/sim/vec_env.hpp>
 #include <elemental/util/thread_team.hpp>
@@ -22,6 +24,7 @@
 #endif
 
 #include <cstdio>
+#include <ctime>
 #include <map>
 #include <memory>
 #include <stdexcept>
@@ -33,6 +36,14 @@ using namespace elemental;
 namespace {
 
 constexpr int num_action_sets = 16;
+
+/// CPU seconds of the whole process (all threads): steps per CPU second is the rate of one
+/// fully used core, which stays meaningful when other jobs share the machine.
+double process_cpu_seconds() {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 std::vector<Eigen::MatrixXf> random_actions(int n) {
     rng g(3);
@@ -49,8 +60,10 @@ void ant_steps(benchmark::State& state) {
     env.reset();
     const auto actions = random_actions(n);
     std::size_t k = 0;
+    const double cpu0 = process_cpu_seconds();
     for (auto _ : state) benchmark::DoNotOptimize(env.step(actions[k++ % actions.size()]).obs.data());
     state.SetItemsProcessed(state.iterations() * n);
+    state.counters["per_cpu_s"] = static_cast<double>(state.iterations() * n) / (process_cpu_seconds() - cpu0);
     state.counters["blowups"] = static_cast<double>(env.last().blowups);
 }
 BENCHMARK(ant_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
@@ -117,11 +130,13 @@ void mujoco_ant_steps(benchmark::State& state) {
     mujoco_ant sim(n, static_cast<int>(state.range(1)));
     const auto actions = random_actions(n);
     std::size_t k = 0;
+    const double cpu0 = process_cpu_seconds();
     for (auto _ : state) {
         sim.step(actions[k++ % actions.size()]);
         benchmark::ClobberMemory();
     }
     state.SetItemsProcessed(state.iterations() * n);
+    state.counters["per_cpu_s"] = static_cast<double>(state.iterations() * n) / (process_cpu_seconds() - cpu0);
 }
 BENCHMARK(mujoco_ant_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 #endif
@@ -130,9 +145,12 @@ BENCHMARK(mujoco_ant_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Arg
 class ratio_reporter : public benchmark::ConsoleReporter {
 public:
     void ReportRuns(const std::vector<Run>& runs) override {
-        for (const auto& r : runs)
+        for (const auto& r : runs) {
             if (const auto it = r.counters.find("items_per_second"); it != r.counters.end())
                 rate_[r.benchmark_name()] = it->second.value;
+            if (const auto it = r.counters.find("per_cpu_s"); it != r.counters.end())
+                cpu_rate_[r.benchmark_name()] = it->second.value;
+        }
         ConsoleReporter::ReportRuns(runs);
     }
     void print_ratios() const {
@@ -140,15 +158,17 @@ public:
             const std::string args = "/worlds:64/threads:" + std::to_string(threads) + "/real_time";
             const auto b = rate_.find("ant_steps" + args), m = rate_.find("mujoco_ant_steps" + args);
             if (b == rate_.end() || m == rate_.end()) continue;
+            const double bc = cpu_rate_.at(b->first), mc = cpu_rate_.at(m->first);
             std::printf("ant, 64 worlds, %d thread%s: Bullet %.0f control steps/s (%.0f simulated s/s), MuJoCo %.0f "
-                        "(%.0f simulated s/s), Bullet / MuJoCo = %.2f\n",
+                        "(%.0f simulated s/s), Bullet / MuJoCo = %.2f; per CPU second: Bullet %.0f, MuJoCo %.0f, "
+                        "ratio %.2f\n",
                         threads, threads > 1 ? "s" : "", b->second, b->second / 60.0, m->second, m->second / 60.0,
-                        b->second / m->second);
+                        b->second / m->second, bc, mc, bc / mc);
         }
     }
 
 private:
-    std::map<std::string, double> rate_;
+    std::map<std::string, double> rate_, cpu_rate_;
 };
 
 } // namespace
