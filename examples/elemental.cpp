@@ -6,6 +6,7 @@
 #include "cli/demos.hpp"
 #include "cli/run.hpp"
 #include "cli/features.hpp"
+#include "cli/table.hpp"
 
 #include <iostream>
 
@@ -18,6 +19,7 @@ int main(int argc, char** argv) {
     elemental::cli::register_demos(app);
     elemental::cli::register_run(app);
     elemental::cli::register_features(app);
+    elemental::cli::register_table(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -10,6 +10,7 @@
 // feedback.txt, policy.json, policy.png, result.json}, summary.json and summary.md.
 #include "common.hpp"
 
+#include <elemental/baselines/methods.hpp>
 #include <elemental/demo/dataset.hpp>
 #include <elemental/demo/rollout.hpp>
 #include <elemental/demo/text_demo.hpp>
@@ -32,6 +33,7 @@ namespace elemental::cli {
 
 struct run_options {
     std::string task = "cartpole", variant, vlm = "offline", config, out, resume, selection, demo_input = "visual";
+    std::string method = "elemental"; ///< random | bc | irl | eureka | gt | elemental (methods.hpp)
     std::uint64_t seed = 42;
     int iterations = 0, samples = 0, irl_iterations = 0, policy_epochs = 0, threads = 0;
     bool no_reflection = false, no_grad_norm = false, no_weight_norm = false, counts_from_training = false;
@@ -56,7 +58,7 @@ inline json resolve_run_config(const run_options& o) {
     if (o.no_weight_norm) loop["normalize_weights"] = false;
     if (o.counts_from_training) loop["counts_from_training"] = true;
     loop["seed"] = o.seed;
-    cfg["run"] = {{"task", o.task}, {"vlm", o.vlm}, {"demo_input", o.demo_input}, {"max_cost", o.max_cost}};
+    cfg["run"] = {{"task", o.task}, {"vlm", o.vlm}, {"demo_input", o.demo_input}, {"max_cost", o.max_cost}, {"method", o.method}};
     return cfg;
 }
 
@@ -207,12 +209,16 @@ int run_elemental(const run_options& o, const fs::path& root, json cfg) {
     return summary["best"].is_object() ? 0 : 1;
 }
 
+template <class W>
+int run_method(const run_options& o, const fs::path& root, json cfg); // methods.hpp
+
 inline void register_run(CLI::App& app) {
     auto o = std::make_shared<run_options>();
     auto* cmd = app.add_subcommand("run", "Run ELEMENTAL on a task (offline feature engineer by default)");
     cmd->add_option("-t,--task", o->task, "Task name (see `elemental tasks`)");
     cmd->add_option("--variant", o->variant, "Task variant (ant: reversed_obs, low_gravity, backward)");
     cmd->add_option("--vlm", o->vlm, "offline (default) | openai | openai:MODEL | replay:DIR");
+    cmd->add_option("--method", o->method, "elemental (default) | random | bc | irl | eureka | gt (the paper's baselines)");
     cmd->add_option("-c,--config", o->config, "Config JSON (default tasks/<task>/config.json)");
     cmd->add_option("-s,--seed", o->seed, "Seed of the run");
     cmd->add_option("-o,--out", o->out, "Run directory (default runs/<task>-seed<seed>)");
@@ -242,6 +248,7 @@ inline void register_run(CLI::App& app) {
             eff.task = cfg.at("run").at("task").get<std::string>();
         } else {
             parse_demo_input(o->demo_input);
+            check_method(o->method);
             cfg = resolve_run_config(*o);
             root = o->out.empty() ? fs::path("runs") / (o->task + "-seed" + std::to_string(o->seed)) : fs::path(o->out);
             if (fs::exists(root / "config.json"))
@@ -249,10 +256,12 @@ inline void register_run(CLI::App& app) {
                                                            " to continue it, or --out for a new directory");
             run_dir(root).write_json("config.json", cfg);
         }
-        const int rc = with_task(eff.task, [&]<class W>(std::type_identity<W>) { return run_elemental<W>(eff, root, cfg); });
+        const int rc = with_task(eff.task, [&]<class W>(std::type_identity<W>) { return run_method<W>(eff, root, cfg); });
         std::cout << "run directory: " << root.string() << "\n";
         if (rc != 0) throw error("elemental.run.no_candidate", "no candidate feature function was usable (see " + root.string() + ")");
     });
 }
 
 } // namespace elemental::cli
+
+#include "methods.hpp"

@@ -23,6 +23,7 @@
 /// Every source carries its own machine-readable spec in `// offline-spec:` lines, from which the
 /// reflection step rebuilds what it wrote before.
 #include <elemental/sim/task_spec.hpp>
+#include <elemental/baselines/offline_reward.hpp>
 #include <elemental/vlm/backend.hpp>
 
 #include <Eigen/Core>
@@ -206,6 +207,8 @@ public:
     }
 
     reply_set complete(const conversation& c, int n) override {
+        // The EUREKA baseline's conversations ask for a reward, not features (baselines/offline_reward.hpp).
+        if (is_reward_conversation(c)) return offline_reward_engineer(spec_, mean_, sd_).complete(c, n);
         std::string last_user, last_assistant;
         for (const auto& m : c) {
             if (m.role == "user") last_user = joined_text(m);

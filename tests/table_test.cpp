@@ -1,0 +1,240 @@
+// `elemental table`: budgets, the grid plan (offline aliases, Ant variants), reading cells,
+// the rendered tables' honesty rules (backend labels, "= ELEMENTAL" instead of a meaningless
+// difference, failed and missing cells), and, end to end through the command, a tiny grid that
+// writes every file and skips its finished cells when run again.
+#include <elemental/baselines/table.hpp>
+
+#include <doctest/doctest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <unistd.h>
+
+using namespace elemental;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path temp_dir(const std::string& name) {
+    auto p = fs::temp_directory_path() / ("elemental_table_test_" + std::to_string(::getpid()) + "_" + name);
+    fs::remove_all(p);
+    return p;
+}
+
+cell_result done(const std::string& task, const std::string& row, std::uint64_t seed, double success, double corr = NAN,
+                 const std::string& variant = "original") {
+    cell_result c;
+    c.task = task;
+    c.variant = variant;
+    c.row = row;
+    c.seed = seed;
+    c.status = cell_result::state::done;
+    c.success = success;
+    c.reward_correlation = corr;
+    c.wall_seconds = 60;
+    c.env_steps = 1000000;
+    return c;
+}
+
+table_data sample_data(bool language_model) {
+    table_data d;
+    d.tasks = {"cartpole"};
+    for (const auto& r : table_rows()) d.rows.push_back(r.id);
+    d.seeds = {1, 2};
+    d.budget_name = "small";
+    d.budget_text = "  - cartpole: iterations 3\n";
+    d.vlm = language_model ? "openai:gpt-4o" : "offline";
+    d.language_model = language_model;
+    d.cells = {done("cartpole", "random", 1, 15), done("cartpole", "random", 2, 17), done("cartpole", "gt", 1, 499),
+               done("cartpole", "elemental", 1, 300, 0.9), done("cartpole", "elemental", 2, 400, 0.8),
+               done("cartpole", "eureka", 1, 250, 0.5)};
+    d.cells.back().exec_rate = {1.0, 1.0};
+    d.cells.back().exec_rate_first_try = {0.5, 1.0};
+    cell_result failed;
+    failed.task = "cartpole";
+    failed.row = "bc";
+    failed.seed = 1;
+    failed.status = cell_result::state::failed;
+    d.cells.push_back(failed);
+    cell_result alias = done("cartpole", "no_visual", 1, 300, 0.9);
+    alias.status = cell_result::state::alias;
+    d.cells.push_back(alias);
+    return d;
+}
+
+/// The table row of `label` in a Markdown document.
+std::string md_row(const std::string& md, const std::string& label) {
+    const auto at = md.find("| " + label + " |");
+    REQUIRE(at != std::string::npos);
+    return md.substr(at, md.find('\n', at) - at);
+}
+
+} // namespace
+
+TEST_CASE("budgets: presets, inline JSON, files, per-task overrides, bad keys") {
+    const auto small = table_budget::parse("small");
+    CHECK(small.name == "small");
+    const json c = small.sections_for("cartpole"), a = small.sections_for("ant");
+    CHECK(c["loop"]["iterations"] == 3);
+    CHECK(a["loop"]["train_envs"] == 128);  // ant's override
+    CHECK(a["bc"]["epochs"] == 200);        // the defaults still apply
+    CHECK(table_budget::parse("paper").sections_for("cartpole")["loop"]["policy_epochs"] == 500);
+    const auto inl = table_budget::parse(R"({"name": "tiny", "loop": {"policy_epochs": 2}})");
+    CHECK(inl.name == "tiny");
+    CHECK(inl.describe({"cartpole"}).find("policy_epochs 2") != std::string::npos);
+    const fs::path f = temp_dir("budget.json");
+    write_file_atomic(f, R"({"gt": {"epochs": 7}})");
+    CHECK(table_budget::parse(f.string()).sections_for("ant")["gt"]["epochs"] == 7);
+    fs::remove(f);
+    CHECK_THROWS_WITH(table_budget::parse("huge"), doctest::Contains("[elemental.config.budget] --budget \"huge\""));
+    CHECK_THROWS_WITH(table_budget::parse(R"({"lop": {}})"), doctest::Contains("\"lop\""));
+    CHECK_THROWS_WITH(table_budget::parse("{nope"), doctest::Contains("not valid JSON"));
+}
+
+TEST_CASE("the grid: offline aliases with their ELEMENTAL dependency; Table 3 cells only for ant") {
+    const std::vector<std::uint64_t> seeds = {42};
+    const auto offline = plan_grid({"cartpole"}, {"no_visual", "gt"}, seeds, false);
+    REQUIRE(offline.size() == 3);
+    CHECK(offline[0].row == "elemental");  // added: the alias reads it
+    CHECK_FALSE(offline[0].alias);
+    CHECK(offline.back().row == "no_visual");
+    CHECK(offline.back().alias);
+    const auto lm = plan_grid({"cartpole"}, {"no_visual", "gt"}, seeds, true);
+    CHECK(lm.size() == 2);
+    for (const auto& c : lm) CHECK_FALSE(c.alias);
+    const auto ant = plan_grid({"ant"}, {"bc", "eureka"}, seeds, true);
+    int variants = 0;
+    for (const auto& c : ant)
+        if (c.variant != "original") {
+            ++variants;
+            CHECK(c.row == "eureka");
+        }
+    CHECK(variants == 3);
+    CHECK_THROWS_WITH(find_row("dagger"), doctest::Contains("\"dagger\" is not one of: all, random"));
+}
+
+TEST_CASE("a cell is read from its run directory; unfinished and failed cells say so") {
+    const fs::path root = temp_dir("cells");
+    const fs::path d = cell_dir(root, "ant", "backward", "eureka", 3);
+    CHECK(d == root / "ant" / "backward" / "eureka" / "seed3");
+    CHECK(cell_dir(root, "cartpole", "original", "gt", 1) == root / "cartpole" / "gt" / "seed1");
+    cell_result base;
+    base.task = "ant";
+    CHECK(read_cell(d, base).status == cell_result::state::missing);
+    write_file_atomic(d / "summary.json", json{{"best", {{"eval", {{"success", 1.5}}}}}}.dump());
+    CHECK_FALSE(cell_finished(d));  // not stamped by `elemental run` yet: it will be resumed
+    write_file_atomic(d / "summary.json",
+                      json{{"best", {{"eval", {{"success", 1.5}, {"reward_correlation", 0.25}}}}},
+                           {"wall_seconds", 30.0},
+                           {"env_steps", 1234},
+                           {"vlm", {{"backend", "offline"}, {"is_language_model", false}}},
+                           {"iterations", json::array({json{{"code_execution_rate", 1.0}, {"code_execution_rate_first_try", 0.5}}})}}
+                          .dump());
+    const cell_result c = read_cell(d, base);
+    CHECK(c.status == cell_result::state::done);
+    CHECK(c.success == 1.5);
+    CHECK(c.reward_correlation == 0.25);
+    CHECK(c.env_steps == 1234);
+    CHECK(c.backend == "offline");
+    CHECK(c.exec_rate_first_try == std::vector<double>{0.5});
+    const fs::path f = cell_dir(root, "ant", "original", "bc", 1);
+    write_file_atomic(f / "failed.json", R"({"error": "[elemental.io.missing] no expert"})");
+    const cell_result e = read_cell(f, base);
+    CHECK(e.status == cell_result::state::failed);
+    CHECK(e.error.find("no expert") != std::string::npos);
+    fs::remove_all(root);
+}
+
+TEST_CASE("Table 1 and 2: best over seeds with mean +- sd, offline labels, aliases, failed and missing cells") {
+    const table_data d = sample_data(false);
+    const std::string md = tables_markdown(d);
+    CHECK(md.find("Budget: **small**") != std::string::npos);
+    CHECK(md.find("Seeds: 1, 2 (2 seeds)") != std::string::npos);
+    CHECK(md.find("VLM backend: **offline**") != std::string::npos);
+    CHECK(md.find("NOT a language model") != std::string::npos);
+    const std::string t1 = table1(d).markdown();
+    CHECK(md_row(t1, "Random (LB)") == "| Random (LB) | 17.0 (16.0 ± 1.4) |");
+    CHECK(md_row(t1, "ELEMENTAL (Ours) [offline]").find("400.0 (350.0 ± 70.7)") != std::string::npos);
+    CHECK(md_row(t1, "GT Reward (UB)") == "| GT Reward (UB) | 499.0 |");  // one seed: no spread; no [offline]
+    CHECK(md_row(t1, "BC") == "| BC | failed |");
+    CHECK(md_row(t1, "IRL") == "| IRL | - |");
+    CHECK(md_row(t1, "w/o Visual Input [offline]") == "| w/o Visual Input [offline] | = ELEMENTAL: 300.0 † |");
+    CHECK(t1.find("† The offline engineer does not read") != std::string::npos);
+    const std::string t2 = table2(d).markdown();
+    CHECK(t2.find("| Random") == std::string::npos);
+    CHECK(t2.find("| GT Reward") == std::string::npos);
+    CHECK(t2.find("| BC") == std::string::npos);
+    CHECK(md_row(t2, "EUREKA [offline]") == "| EUREKA [offline] | 0.50 |");
+    CHECK_FALSE(table3(d).has_value());  // no ant in the grid
+    const std::string ex = execution_table(d).markdown();
+    CHECK(md_row(ex, "EUREKA [offline]") == "| EUREKA [offline] | 50% (100%) | 100% (100%) |");
+    const std::string csv = metric_csv(d, 0);
+    CHECK(csv.rfind("task,variant,row,label,seeds,best,mean,sd,failed,same_as_elemental,vlm_backend,language_model,budget\n", 0) == 0);
+    CHECK(csv.find("cartpole,original,elemental,ELEMENTAL (Ours),2,400.0000,350.0000,70.7107,0,no,offline,no (offline engineer),small") !=
+          std::string::npos);
+    CHECK(csv.find("cartpole,original,random,Random (LB),2,17.0000,16.0000,1.4142,0,no,none,n/a,small") != std::string::npos);
+    CHECK(tables_html(d).find("[offline]") != std::string::npos);
+
+    // With a language model: no [offline] marks and no "not a language model" statement.
+    const table_data lm = sample_data(true);
+    const std::string md2 = tables_markdown(lm);
+    CHECK(md2.find("[offline]") == std::string::npos);
+    CHECK(md2.find("NOT a language model") == std::string::npos);
+}
+
+TEST_CASE("Table 3 compares the Ant variants for EUREKA, ELEMENTAL and ELEMENTAL without visual input") {
+    table_data d;
+    d.tasks = {"cartpole", "ant"};
+    d.rows = {"eureka", "elemental", "no_visual", "gt"};
+    d.seeds = {1};
+    d.vlm = "openai:gpt-4o";
+    d.cells = {done("ant", "eureka", 1, 2.5, NAN, "original"), done("ant", "eureka", 1, 1.25, NAN, "backward"),
+               done("ant", "elemental", 1, 3.0, NAN, "low_gravity")};
+    const auto t3 = table3(d);
+    REQUIRE(t3.has_value());
+    const std::string md = t3->markdown();
+    CHECK(md.find("| Method | Ant Original | w/ Reversed Obs | w/ Lighter Gravity | Ant Running Backward |") != std::string::npos);
+    CHECK(md_row(md, "EUREKA") == "| EUREKA | 2.50 | - | - | 1.25 |");
+    CHECK(md_row(md, "ELEMENTAL (Ours)") == "| ELEMENTAL (Ours) | - | - | 3.00 | - |");
+    CHECK(md.find("GT Reward") == std::string::npos);
+    CHECK(metric_csv(d, 0, true).find("ant,backward,eureka,EUREKA,1,1.2500") != std::string::npos);
+}
+
+#ifdef ELEMENTAL_CLI_PATH
+TEST_CASE("elemental table: a tiny grid writes every table, and a second run skips its finished cells") {
+    const std::string cli = ELEMENTAL_CLI_PATH;
+    REQUIRE_FALSE(cli.empty());
+    const fs::path root = temp_dir("grid");
+    const std::string budget = R"('{"name": "tiny", "loop": {"irl_iterations": 1, "policy_epochs": 3, "train_envs": 64, "eval_envs": 8}}')";
+    const std::string cmd = cli + " table --tasks cartpole --methods random,gt --seeds 1 --budget " + budget + " --out " + root.string();
+    auto run = [&](const std::string& log) {
+        const int rc = std::system((cmd + " > " + (root / (log + ".out")).string() + " 2> " + (root / (log + ".err")).string()).c_str());
+        CAPTURE(read_file(root / (log + ".err")));
+        REQUIRE(rc == 0);
+    };
+    fs::create_directories(root);
+    run("first");
+    for (const char* f : {"tables.md", "table1.md", "table1.csv", "table2.md", "table2.csv", "cost.md", "tables.html", "grid.json"}) {
+        CAPTURE(f);
+        CHECK(fs::exists(root / f));
+    }
+    CHECK_FALSE(fs::exists(root / "table3.md"));  // no ant
+    const std::string md = read_file(root / "table1.md");
+    CHECK(md.find("Budget: **tiny**") != std::string::npos);
+    CHECK(md.find("VLM backend: **offline**") != std::string::npos);
+    const std::string random_row = md_row(md, "Random (LB)");
+    CHECK(random_row.find(" - ") == std::string::npos);  // a number
+    const json gt = read_json_file(root / "cartpole/gt/seed42/summary.json");
+    CHECK(gt["method"] == "gt");
+    CHECK(gt["best"]["epochs"] == 3);  // the budget's m x k
+    CHECK(gt.contains("wall_seconds"));
+    CHECK(gt["env_steps"].get<std::int64_t>() > 3 * 64 * 16);
+
+    run("second");
+    const std::string err = read_file(root / "second.err");
+    CHECK(err.find("cartpole gt seed 42: done before, skipped") != std::string::npos);
+    CHECK(err.find("cartpole random seed 42: done before, skipped") != std::string::npos);
+    CHECK(read_json_file(root / "cartpole/gt/seed42/summary.json") == gt);
+    fs::remove_all(root);
+}
+#endif
