@@ -7,8 +7,14 @@
 
 #include <doctest/doctest.h>
 
+#include <sys/wait.h>
+
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
 #include <string_view>
+#include <tuple>
 
 using namespace elemental;
 using cartpole_env = vec_env<tasks::cartpole>;
@@ -294,4 +300,64 @@ TEST_CASE("warm start: a second train call continues from the first") {
     CHECK(mu1 > mu0);
     CHECK(mu1 < 0.9f);
     CHECK(a(0, 0) > mu1); // reward = a: the mean keeps climbing
+}
+
+namespace {
+
+/// Runs a shell command; returns (exit status, stdout + stderr).
+std::pair<int, std::string> run_command(const std::string& cmd) {
+    std::string out;
+    FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
+    REQUIRE(p != nullptr);
+    char buf[4096];
+    while (std::fgets(buf, sizeof buf, p)) out += buf;
+    const int status = ::pclose(p);
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : 128, out};
+}
+
+} // namespace
+
+TEST_CASE("elemental train / eval: the files they write; bad input gets one clear line and a non-zero exit") {
+    const std::string cli = ELEMENTAL_CLI_PATH;
+    if (cli.empty()) {
+        MESSAGE("the elemental command is not built: skipped");
+        return;
+    }
+    namespace fs = std::filesystem;
+    const fs::path dir = fs::path(ELEMENTAL_TEST_BINARY_DIR) / "ppo_cli";
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const std::string out = (dir / "run").string();
+    auto [rc, text] = run_command(cli + " train --task cartpole --reward gt --epochs 2 --num-envs 32 --threads 1 --out " + out);
+    CHECK(rc == 0);
+    CHECK(text.find("trained cartpole (seed 42)") != std::string::npos);
+    CHECK(text.find("epoch 2/2") != std::string::npos); // plain progress lines: not a terminal
+    for (const char* f : {"policy.json", "metrics.jsonl", "config.json", "summary.json"}) CHECK(fs::exists(dir / "run" / f));
+    const json policy = read_json_file(dir / "run" / "policy.json");
+    CHECK(policy.at("task") == "cartpole");
+    CHECK(policy.at("obs_dim") == 4);
+    CHECK(policy.at("act_dim") == 1);
+
+    std::tie(rc, text) = run_command(cli + " eval --task cartpole --episodes 4 --policy " + out + "/policy.json");
+    CHECK(rc == 0);
+    CHECK(text.find("eval cartpole: 4 episodes") != std::string::npos);
+
+    std::tie(rc, text) = run_command(cli + " eval --task ant --policy " + out + "/policy.json");
+    CHECK(rc != 0);
+    CHECK(text.find("[elemental.eval.task_mismatch]") != std::string::npos);
+
+    std::tie(rc, text) = run_command(cli + " train --task no_such_task --out " + out);
+    CHECK(rc != 0);
+    CHECK(text.find("[elemental.config.unknown_task] unknown task \"no_such_task\"") != std::string::npos);
+
+    write_file_atomic(dir / "range.json", R"({"ppo": {"gamma": 2}})");
+    std::tie(rc, text) = run_command(cli + " train --config " + (dir / "range.json").string() + " --out " + out);
+    CHECK(rc != 0);
+    CHECK(text.find("[elemental.config.range] ppo.gamma = 2 is outside [0, 1]") != std::string::npos);
+
+    write_file_atomic(dir / "malformed.json", R"({"ppo": {"gamma": )");
+    std::tie(rc, text) = run_command(cli + " train --config " + (dir / "malformed.json").string() + " --out " + out);
+    CHECK(rc != 0);
+    CHECK(text.find("[elemental.config.json]") != std::string::npos);
+    CHECK(std::count(text.begin(), text.end(), '\n') == 1);
 }
