@@ -110,8 +110,8 @@ TEST_CASE("the key covers the source, the observation size, the flags and the co
 }
 
 TEST_CASE("two processes compiling the same source at once leave one complete module (fork)") {
-    char t[] = "/tmp/elemental_features_race.XXXXXX";
-    const std::string dir = ::mkdtemp(t);
+    // (Inside this program's temporary cache, so a failed REQUIRE leaves nothing behind.)
+    const std::string dir = (fs::path(the_cache.dir) / "race").string();
     jit_options o;
     o.cache_dir = dir;
     const std::string src = cartpole_source() + "// race ";
@@ -151,7 +151,6 @@ TEST_CASE("two processes compiling the same source at once leave one complete mo
     }
     CHECK(count_entries(fs::path(dir) / "modules") == 4); // two rounds x (.so + .cpp)
     CHECK(no_children_left());
-    fs::remove_all(dir);
 }
 
 TEST_CASE("compiler output is trimmed: first errors with their source lines, no include chains, no host paths") {

@@ -182,6 +182,10 @@ TEST_CASE("name faults: empty, over-long, control characters, duplicates") {
     CHECK(has(lng.diag.text, "65 characters"));
     CHECK(build(reply_with("f(\"" + std::string(64, 'n') + "\") = 1;")).ok());
     CHECK(build(reply_with("f(\"a\\nb\") = 1;")).diag.tag == "elemental.probe.bad_name");
+    const auto buf = build(reply_with("char n[3] = {'f', '0', 0};\n"
+                                      "for (int k = 0; k < 3; ++k) { n[1] = static_cast<char>('0' + k); f(n) = obs_buf[k]; }"));
+    CHECK(buf.diag.tag == "elemental.probe.bad_name");
+    CHECK(has(buf.diag.text, "string literal"));
     const auto dup = build(reply_with("f(\"speed\") = obs_buf[1];\nf(\"angle\") = obs_buf[2];\nf(\"speed\") += 1;"));
     CHECK(dup.diag.tag == "elemental.probe.duplicate_name");
     CHECK(has(dup.diag.text, "\"speed\""));

@@ -58,8 +58,9 @@ namespace detail {
 /// literals (the usual case) and a string comparison otherwise.
 class named_outputs {
 public:
-    named_outputs(const char** names, float* values, int capacity, bool recording) noexcept
-        : names_(names), values_(values), capacity_(capacity), recording_(recording) {}
+    named_outputs(const char** names, float* values, int capacity, bool recording,
+                  std::uint32_t* hashes = nullptr) noexcept
+        : names_(names), values_(values), hashes_(hashes), capacity_(capacity), recording_(recording) {}
 
     /// The value called `name` (zero before the model writes it).
     float& operator()(const char* name) noexcept {
@@ -87,6 +88,14 @@ public:
     named_outputs(const named_outputs&) = delete;
     named_outputs& operator=(const named_outputs&) = delete;
 
+    /// FNV-1a of a name's text (recorded with the pointer, to tell a rewritten buffer from a literal).
+    static std::uint32_t text_hash(const char* s) noexcept {
+        std::uint32_t h = 2166136261u;
+        if (s != nullptr)
+            for (; *s != 0; ++s) h = (h ^ static_cast<unsigned char>(*s)) * 16777619u;
+        return h;
+    }
+
 private:
     static bool same_text(const char* a, const char* b) noexcept {
         if (a == nullptr || b == nullptr) return a == b;
@@ -99,6 +108,7 @@ private:
     void on_other_pointer(int k, const char* name) noexcept {
         if (recording_) {
             names_[k] = name;
+            if (hashes_ != nullptr) hashes_[k] = text_hash(name);
         } else if (same_text(name, names_[k])) {
             names_[k] = name; // same text at a new address: compare by pointer from now on
         } else if (mismatch_ < 0) {
@@ -108,6 +118,7 @@ private:
 
     const char** names_;
     float* values_;
+    std::uint32_t* hashes_;
     int capacity_;
     int count_ = 0;
     int mismatch_ = -1;
@@ -187,6 +198,7 @@ extern "C" {
 #define ELEMENTAL_STATUS_NAMES_CHANGED 3 /* a name or the number of names differs between calls */
 #define ELEMENTAL_STATUS_EXCEPTION 4     /* the model's code threw; message holds what() */
 #define ELEMENTAL_STATUS_NAME_BUFFER 5   /* names do not fit the caller's buffer */
+#define ELEMENTAL_STATUS_DYNAMIC_NAMES 6 /* one buffer passed for several names (names must be literals) */
 
 typedef struct elemental_module_desc {
     uint32_t abi_version; /* ELEMENTAL_MODULE_ABI_VERSION */
@@ -231,8 +243,8 @@ struct contract_call<Fn> {
     static constexpr int32_t contract = ELEMENTAL_CONTRACT_FEATURES;
     static constexpr int first = 0; // outputs before the named ones
     static void call(const float* obs, const float*, const char** names, float* values, int cap, int& count,
-                     bool recording, int& mismatch, bool& overflow) {
-        Features f(names, values, cap, recording);
+                     bool recording, int& mismatch, bool& overflow, std::uint32_t* hashes = nullptr) {
+        Features f(names, values, cap, recording, hashes);
         Fn(obs, f);
         count = f.count();
         mismatch = f.mismatch();
@@ -245,8 +257,8 @@ struct contract_call<Fn> {
     static constexpr int32_t contract = ELEMENTAL_CONTRACT_REWARD;
     static constexpr int first = 1;
     static void call(const float* obs, const float* act, const char** names, float* values, int cap, int& count,
-                     bool recording, int& mismatch, bool& overflow) {
-        RewardTerms t(names + 1, values + 1, cap - 1, recording);
+                     bool recording, int& mismatch, bool& overflow, std::uint32_t* hashes = nullptr) {
+        RewardTerms t(names + 1, values + 1, cap - 1, recording, hashes != nullptr ? hashes + 1 : nullptr);
         values[0] = Fn(obs, act, t);
         count = t.count() + 1;
         mismatch = t.mismatch() < 0 ? -1 : t.mismatch() + 1;
@@ -273,12 +285,13 @@ int32_t discover(const float* obs, const float* act, char* names, int32_t names_
     if (obs == nullptr || names == nullptr || count == nullptr) return ELEMENTAL_STATUS_BAD_ARGUMENTS;
     constexpr int cap = max_features + C::first;
     const char* ptrs[cap] = {};
-    ptrs[0] = "reward";
+    if constexpr (C::first == 1) ptrs[0] = "reward";
     float values[cap] = {};
+    std::uint32_t hashes[cap] = {};
     int n = 0, mismatch = -1;
     bool overflow = false;
     try {
-        C::call(obs, act, ptrs, values, cap, n, true, mismatch, overflow);
+        C::call(obs, act, ptrs, values, cap, n, true, mismatch, overflow, hashes);
     } catch (const std::exception& e) {
         copy_message(message, message_capacity, e.what());
         return ELEMENTAL_STATUS_EXCEPTION;
@@ -288,6 +301,11 @@ int32_t discover(const float* obs, const float* act, char* names, int32_t names_
     }
     *count = n;
     if (overflow) return ELEMENTAL_STATUS_TOO_MANY;
+    // Names are compared by address first, so a name must not live in a buffer that is
+    // rewritten for the next one (a char array filled in a loop): its text now must be the
+    // text it had when it was passed.
+    for (int k = C::first; k < n; ++k)
+        if (ptrs[k] != nullptr && named_outputs::text_hash(ptrs[k]) != hashes[k]) return ELEMENTAL_STATUS_DYNAMIC_NAMES;
     int32_t used = 0;
     for (int k = 0; k < n; ++k)
         if (const int32_t s = append_name(names, names_capacity, used, ptrs[k]); s != ELEMENTAL_STATUS_OK) return s;

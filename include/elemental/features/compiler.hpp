@@ -24,6 +24,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -147,9 +148,14 @@ inline std::string trim_compiler_output(std::string_view raw, const std::vector<
 }
 
 /// Compiles model sources into cached modules. Cheap to construct; one per loop is enough.
+/// `compile` may be called from several threads at once (and several processes share a cache).
 class jit_compiler {
 public:
     explicit jit_compiler(jit_options opt = {}) : opt_(std::move(opt)), root_(module_cache_dir(opt_.cache_dir)) {
+        const std::filesystem::path hdr = opt_.api_header.empty()
+                                              ? std::filesystem::path(__FILE__).parent_path().parent_path() / "feature_api.hpp"
+                                              : std::filesystem::path(opt_.api_header);
+        header_text_ = read_file(hdr);
         std::error_code ec;
         std::filesystem::create_directories(root_ / "modules", ec);
         if (ec) throw io_error("elemental.io.cache_dir", "cannot create the module cache " + root_.string() + ": " + ec.message());
@@ -216,16 +222,8 @@ public:
         return known.emplace(k, id).first->second;
     }
 
-    /// The text of the API header modules are built against.
-    [[nodiscard]] const std::string& api_header_text() const {
-        if (header_text_.empty()) {
-            const std::filesystem::path p = opt_.api_header.empty()
-                                                ? std::filesystem::path(__FILE__).parent_path().parent_path() / "feature_api.hpp"
-                                                : std::filesystem::path(opt_.api_header);
-            header_text_ = read_file(p);
-        }
-        return header_text_;
-    }
+    /// The text of the API header modules are built against (read once, at construction).
+    [[nodiscard]] const std::string& api_header_text() const noexcept { return header_text_; }
 
     /// The content address of a module: SHA-256 of ABI version, compiler identity, flags, API
     /// header and the generated translation unit.
@@ -371,8 +369,8 @@ private:
 
     jit_options opt_;
     std::filesystem::path root_;
-    mutable std::string header_text_;
-    mutable bool pch_failed_ = false;
+    std::string header_text_;
+    mutable std::atomic<bool> pch_failed_{false};
 };
 
 } // namespace elemental

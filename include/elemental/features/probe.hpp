@@ -295,6 +295,9 @@ inline probe_report probe_module(const std::filesystem::path& so, const contract
             return fail("elemental.probe.too_many_features",
                         "the function defines " + std::to_string(w.count - (c.kind == contract_kind::reward ? 1 : 0)) + " " +
                             noun + "s; at most " + std::to_string(max_features) + " are allowed. Keep the most informative ones.");
+        case ELEMENTAL_STATUS_DYNAMIC_NAMES:
+            return fail("elemental.probe.bad_name", "several " + noun + "s were named through the same char buffer; write each "
+                                                    "name as a string literal, f(\"name\") = value;");
         case ELEMENTAL_STATUS_NAME_BUFFER:
             return fail("elemental.probe.long_name", "a " + noun + " name is far too long; names are at most " +
                                                          std::to_string(max_feature_name_length) + " characters.");
