@@ -280,6 +280,20 @@ TEST_CASE("numerical trouble is reported, not thrown; misuse is an error") {
     CHECK_THROWS_WITH_AS(p.act(obs, a), doctest::Contains("[elemental.ppo.obs_shape]"), config_error);
 }
 
+TEST_CASE("a direct minibatch update of another size between trainings is harmless") {
+    cartpole_env env({}, {.num_envs = 16, .threads = 1, .seed = 4});
+    ppo_config cfg;
+    cfg.minibatch_size = 64; // 256 samples per epoch: 4 shuffled minibatches
+    ppo p(4, 1, cfg, 4);
+    p.train(env, gt_reward, {1});
+    const Eigen::MatrixXf obs = Eigen::MatrixXf::Zero(4, 5), act = Eigen::MatrixXf::Zero(1, 5);
+    const Eigen::VectorXf v = Eigen::VectorXf::Zero(5), ls = p.log_std();
+    CHECK(p.update_minibatch({obs, act, act, v, v, v, v, ls}).finite);
+    const auto rep = p.train(env, gt_reward, {2});
+    CHECK_FALSE(rep.diverged);
+    CHECK(rep.epoch_reward.size() == 2);
+}
+
 TEST_CASE("warm start: a second train call continues from the first") {
     bandit env(32);
     ppo_config cfg;

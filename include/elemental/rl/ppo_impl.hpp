@@ -389,15 +389,6 @@ inline void ppo::reserve_rollout(int n) {
     obs_moments_.reset(obs_dim_);
     actor_.reserve(roll_actor_ws_, n);
     critic_.reserve(roll_critic_ws_, n);
-    const int m = static_cast<int>(std::min<Eigen::Index>(cfg_.minibatch_size, B));
-    mb_obs_.setZero(obs_dim_, m);
-    mb_act_.setZero(act_dim_, m);
-    mb_mu_.setZero(act_dim_, m);
-    mb_nlp_.setZero(m);
-    mb_adv_.setZero(m);
-    mb_ret_.setZero(m);
-    mb_val_.setZero(m);
-    reserve_minibatch(m);
     n_ = n;
 }
 
@@ -513,7 +504,19 @@ inline void ppo::prepare_batch() {
 
 inline void ppo::update_epoch(epoch_accumulator& acc) {
     const Eigen::Index B = obs_buf_.cols();
-    const int M = m_;
+    // (Re)sized here, not only in reserve_rollout: a direct update_minibatch call in between
+    // may have sized the minibatch scratch for another batch.
+    const int M = static_cast<int>(std::min<Eigen::Index>(cfg_.minibatch_size, B));
+    reserve_minibatch(M);
+    if (mb_obs_.cols() != M) {
+        mb_obs_.setZero(obs_dim_, M);
+        mb_act_.setZero(act_dim_, M);
+        mb_mu_.setZero(act_dim_, M);
+        mb_nlp_.setZero(M);
+        mb_adv_.setZero(M);
+        mb_ret_.setZero(M);
+        mb_val_.setZero(M);
+    }
     const int num_mb = static_cast<int>(B / M);
     const Eigen::Map<const Eigen::VectorXf> adv(adv_buf_.data(), B), ret(ret_buf_.data(), B), val(val_buf_.data(), B);
     for (int ep = 0; ep < cfg_.mini_epochs; ++ep) {
