@@ -242,6 +242,14 @@ TEST_CASE("the compiler is killed at its timeout and leaves nothing behind") {
     CHECK(no_children_left());
 }
 
+TEST_CASE("the compiler runs with TMPDIR in its scratch directory and the C locale") {
+    // (So the driver's intermediate object, and any file of a killed compiler, is removed with
+    // the scratch directory instead of staying in /tmp.)
+    const auto r = run_process({"sh", "-c", "echo $TMPDIR $LC_ALL"}, {}, 10, 1 << 20, {"TMPDIR=/some/scratch"});
+    CHECK(r.ok());
+    CHECK(r.output == "/some/scratch C\n");
+}
+
 TEST_CASE("a missing compiler throws (re-prompting cannot fix it)") {
     jit_options o;
     o.compiler = "/nonexistent/bin/g++";

@@ -262,7 +262,10 @@ public:
         for (const char* x : {"-shared", "-Wl,-z,defs"}) argv.emplace_back(x);
         argv.push_back("-I" + inc.string());
         for (const char* x : {"-o", "module.so", "elemental_module.cpp"}) argv.emplace_back(x);
-        const auto p = run_process(argv, tmp.path().string(), opt_.compile_timeout_seconds);
+        // TMPDIR inside the scratch directory: the driver's intermediate object and any file of
+        // a killed compiler go away with it, never into /tmp.
+        const auto p = run_process(argv, tmp.path().string(), opt_.compile_timeout_seconds, 1 << 20,
+                                   {"TMPDIR=" + tmp.path().string()});
         if (p.timed_out) {
             r.diag = make_diagnostic("elemental.compile.timeout",
                                      "the compiler did not finish within " + fmt(opt_.compile_timeout_seconds) +
@@ -358,7 +361,8 @@ private:
             argv.push_back(hdr.string());
             argv.emplace_back("-o");
             argv.push_back((tmp.path() / "feature_api.hpp.gch").string());
-            const auto p = run_process(argv, tmp.path().string(), opt_.compile_timeout_seconds);
+            const auto p = run_process(argv, tmp.path().string(), opt_.compile_timeout_seconds, 1 << 20,
+                                       {"TMPDIR=" + tmp.path().string()});
             if (p.ok() && std::filesystem::exists(tmp.path() / "feature_api.hpp.gch", ec))
                 install_file(tmp.path() / "feature_api.hpp.gch", gch);
             else

@@ -64,8 +64,9 @@ inline int ms_left(std::chrono::steady_clock::time_point deadline) {
 
 /// Runs `argv` (argv[0] looked up in PATH) in `cwd`, killing its whole process group after
 /// `timeout_seconds`. Throws io_error only when the program cannot be started at all.
+/// `env` entries ("NAME=value") are added to (or replace) the inherited environment.
 inline process_result run_process(const std::vector<std::string>& argv, const std::string& cwd, double timeout_seconds,
-                                  std::size_t max_output = 1 << 20) {
+                                  std::size_t max_output = 1 << 20, const std::vector<std::string>& env = {}) {
     using clock = std::chrono::steady_clock;
     const auto t0 = clock::now();
     process_result r;
@@ -96,9 +97,13 @@ inline process_result run_process(const std::vector<std::string>& argv, const st
         if (v.rfind("LC_", 0) == 0 || v.rfind("LANG=", 0) == 0 || v.rfind("LANGUAGE=", 0) == 0 ||
             v.rfind("GCC_COLORS=", 0) == 0 || v.rfind("GCC_URLS=", 0) == 0)
             continue;
+        bool replaced = false;
+        for (const auto& e2 : env) replaced = replaced || v.substr(0, v.find('=') + 1) == e2.substr(0, e2.find('=') + 1);
+        if (replaced) continue;
         env_store.emplace_back(v);
     }
     env_store.emplace_back("LC_ALL=C");
+    for (const auto& e : env) env_store.push_back(e);
     std::vector<char*> envp, args;
     for (auto& s : env_store) envp.push_back(s.data());
     envp.push_back(nullptr);
