@@ -1,6 +1,7 @@
 // Ant: spec and layout, reset state, the ground-truth reward against a hand computation, the
 // termination height, the foot sensors, the three variants, determinism across thread counts.
 #include <elemental/elemental.hpp>
+#include <elemental/rl/ppo.hpp>
 #include <tasks/ant/ant.hpp>
 
 #include <doctest/doctest.h>
@@ -351,4 +352,26 @@ TEST_CASE("a state outside the physical range is reported as a blow-up and reset
     CHECK(b.reward[1] == 0.0f);
     CHECK(b.obs(0, 1) == doctest::Approx(0.44)); // reset
     CHECK(b.obs.allFinite());
+}
+
+TEST_CASE("the committed experts: forward running, and the reversed_obs expert is its exact re-indexing") {
+    const std::string dir = std::string(ELEMENTAL_SOURCE_DIR) + "/tasks/ant/";
+    ppo expert = ppo::from_json(read_json_file(dir + "expert.json"));
+    ppo reversed = ppo::from_json(read_json_file(dir + "expert_reversed_obs.json"));
+    ant_env normal_env({}, {.num_envs = 2, .threads = 1, .seed = 21});
+    ant_env rev_env(config_of({{"variant", "reversed_obs"}}), {.num_envs = 2, .threads = 1, .seed = 21});
+    Eigen::MatrixXf on = normal_env.reset(), orv = rev_env.reset(), an(8, 2), ar(8, 2);
+    double progress = 0, max_diff = 0;
+    const int steps = 300;
+    for (int t = 0; t < steps; ++t) {
+        expert.act(on, an);
+        reversed.act(orv, ar);
+        max_diff = std::max(max_diff, static_cast<double>((an - ar).cwiseAbs().maxCoeff()));
+        on = normal_env.step(an).obs;
+        progress += normal_env.last().success.mean();
+        orv = rev_env.step(an).obs; // same actions: the two worlds stay in the same state
+    }
+    CHECK(max_diff < 1e-4);
+    MESSAGE("expert mean progress over " << steps << " steps: " << progress / steps << " m/s");
+    CHECK(progress / steps > 1.0);
 }
