@@ -5,6 +5,7 @@
 #include "cli/eval.hpp"
 #include "cli/demos.hpp"
 #include "cli/run.hpp"
+#include "cli/report.hpp"
 #include "cli/features.hpp"
 #include "cli/table.hpp"
 
@@ -18,6 +19,7 @@ int main(int argc, char** argv) {
     elemental::cli::register_eval(app);
     elemental::cli::register_demos(app);
     elemental::cli::register_run(app);
+    elemental::cli::register_report(app);
     elemental::cli::register_features(app);
     elemental::cli::register_table(app);
     try {

@@ -353,6 +353,7 @@ private:
         long recent_n = 0;
         episode_feature_accumulator train_acc(nf, cfg_.train_envs);
         pearson train_corr;  // learned vs ground-truth reward on the last IRL iteration's training states
+        pearson learning_corr; // ... on every training state of every IRL iteration
         Eigen::MatrixXf phi_buf;
         const reward_fn learned = [&](const step_batch& b, Eigen::VectorXf& out) {
             phi.compute(b.next_obs, phi_buf);
@@ -362,7 +363,10 @@ private:
             recent_reward(slot) = static_cast<double>(out.mean());
             ++recent_n;
             if (cfg_.counts_from_training) train_acc.add(phi_buf, b.done);
-            for (Eigen::Index i = 0; i < out.size(); ++i) train_corr.add(out[i], b.reward[i]);
+            for (Eigen::Index i = 0; i < out.size(); ++i) {
+                train_corr.add(out[i], b.reward[i]);
+                learning_corr.add(out[i], b.reward[i]);
+            }
         };
         const act_fn act = [&opt](const Eigen::MatrixXf& o, Eigen::MatrixXf& a) { opt.act(o, a); };
 
@@ -441,6 +445,7 @@ private:
                        {"episode_length", fin.episode_length},
                        {"reward_correlation", num_or_null(fin.reward_correlation)},
                        {"reward_correlation_training", num_or_null(train_corr.value())},
+                       {"reward_correlation_learning", num_or_null(learning_corr.value())},
                        {"irl_reward", fin.irl_reward},
                        {"gt_reward", fin.gt_reward},
                        {"demo_match", match},
