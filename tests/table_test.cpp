@@ -228,7 +228,7 @@ TEST_CASE("elemental table: a tiny grid writes every table, and a second run ski
     CHECK(gt["method"] == "gt");
     CHECK(gt["best"]["epochs"] == 3);  // the budget's m x k
     CHECK(gt.contains("wall_seconds"));
-    CHECK(gt["env_steps"].get<std::int64_t>() > 3 * 64 * 16);
+    CHECK(gt["env_steps"].get<std::int64_t>() == 3 * 64 * 16);  // training steps: 3 epochs of 64 worlds x 16
 
     run("second");
     const std::string err = read_file(root / "second.err");

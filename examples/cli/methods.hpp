@@ -62,8 +62,8 @@ struct method_parts {
     /// The summary's common part: what ran, on what.
     [[nodiscard]] json summary_head(const std::string& method) const {
         return {{"task", spec.name}, {"variant", variant()}, {"method", method}, {"seed", lcfg.seed},
-                {"success_name", spec.success_name}, {"demo_success", demos.stats().mean_success},
-                {"demo_episode_length", demos.stats().mean_length}};
+                {"config", lcfg.to_json()}, {"success_name", spec.success_name},
+                {"demo_success", demos.stats().mean_success}, {"demo_episode_length", demos.stats().mean_length}};
     }
 };
 
@@ -106,8 +106,8 @@ int run_random(const fs::path& root, json cfg) {
     const act_fn act = random_policy(derive_seed(p.lcfg.seed, 0x52));
     const rollout_stats st = evaluate_policy(*env, act, static_cast<raw_observation_features*>(nullptr), nullptr);
     json s = p.summary_head("random");
-    s["best"] = {{"dir", "."}, {"eval", eval_json(st, false)}, {"env_steps", st.steps}};
-    s["env_steps"] = st.steps;
+    s["best"] = {{"dir", "."}, {"eval", eval_json(st, false)}, {"env_steps", 0}};
+    s["env_steps"] = 0;  // nothing is trained (env_steps counts training steps, as the paper's budgets)
     p.dir.write_json("summary.json", s);
     write_method_md(p.dir, s, "Uniformly random actions in [-1, 1] (the paper's lower bound).");
     return 0;
@@ -139,7 +139,7 @@ int run_gt(const fs::path& root, json cfg) {
                  {"epochs", epochs},
                  {"diverged", rep.diverged}};
     s["epoch_success"] = rep.epoch_success;
-    s["env_steps"] = rep.env_steps + st.steps;
+    s["env_steps"] = rep.env_steps;
     p.dir.write_json("summary.json", s);
     write_method_md(p.dir, s, "PPO on the task's ground-truth reward (the paper's upper bound), " + std::to_string(epochs) +
                                   " epochs: the budget of one ELEMENTAL candidate.");
@@ -170,7 +170,7 @@ int run_bc(const fs::path& root, json cfg) {
     p.dir.write_json("bc.json", {{"config", bcfg.to_json()}, {"epoch_loss", rep.epoch_loss}, {"samples", rep.samples}});
     json s = p.summary_head("bc");
     s["best"] = {{"dir", "."}, {"eval", eval_json(st, false)}, {"final_loss", rep.epoch_loss.empty() ? 0.0 : rep.epoch_loss.back()}};
-    s["env_steps"] = st.steps;
+    s["env_steps"] = 0;  // BC learns from the demonstrations alone
     p.dir.write_json("summary.json", s);
     write_method_md(p.dir, s, "Behaviour cloning: PPO's actor network regressed on the demonstrations' actions (MSE, Adam).");
     return 0;

@@ -93,11 +93,14 @@ struct table_budget {
     json spec;
 
     /// The default budget: made so that `elemental table --tasks cartpole --methods all
-    /// --seeds 1` runs in well under 45 minutes on a shared 2-core machine (README, "Tables").
+    /// --seeds 1` runs in well under 45 minutes on a shared 2-core machine (README, "Tables"):
+    /// the paper's 3 iterations x 3 samples and m = 5, with k = 16 PPO epochs of 256 worlds x 16
+    /// steps per IRL iteration (80 epochs, 0.33M steps per candidate; PPO on the ground truth
+    /// reaches 499 on Cartpole with that for seeds 42-44).
     static json small_spec() {
         return json::parse(R"({
           "loop": {"iterations": 3, "samples": 3, "irl_iterations": 5, "policy_epochs": 16,
-                   "train_envs": 512, "eval_envs": 32},
+                   "train_envs": 256, "eval_envs": 32},
           "bc": {"epochs": 200},
           "tasks": {
             "ant": {"loop": {"iterations": 2, "samples": 2, "irl_iterations": 3, "policy_epochs": 30,
@@ -573,7 +576,7 @@ inline detail::text_table execution_table(const table_data& d) {
 /// Wall time and environment steps per method (the paper's runtime comparison).
 inline detail::text_table cost_table(const table_data& d) {
     detail::text_table t;
-    t.title = "Cost per run: wall minutes / million environment steps (mean over seeds)";
+    t.title = "Cost per run: wall minutes / million training environment steps (mean over seeds)";
     t.header = {"Method"};
     for (const auto& task : d.tasks) t.header.push_back(detail::pretty_task(task));
     for (const auto& id : d.rows) {
@@ -586,6 +589,9 @@ inline detail::text_table cost_table(const table_data& d) {
         }
         t.rows.push_back(std::move(row));
     }
+    t.notes.push_back("Steps count training only (evaluation rollouts are not counted; random and BC train in no "
+                      "environment). Wall time counts everything a run does: demonstrations, JIT builds, training, "
+                      "evaluation, pictures; on a shared machine it depends on the load.");
     return t;
 }
 
