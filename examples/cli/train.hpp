@@ -19,6 +19,7 @@ namespace elemental::cli {
 
 struct train_options {
     std::string task = "cartpole";
+    std::string variant; // sets task.variant (ant: reversed_obs, low_gravity, backward)
     std::string reward = "gt";
     std::string config;
     std::string out;
@@ -81,6 +82,7 @@ int train_task(const train_options& o) {
     json cfg = load_task_config(o.task, o.config);
     if (!cfg.is_object())
         throw config_error("elemental.config.type", "the config of " + o.task + " must be a JSON object");
+    if (!o.variant.empty()) cfg["task"]["variant"] = o.variant;
     const typename W::config tcfg = W::config::from_json(section(cfg, "task"));
     const ppo_config pcfg = ppo_config::from_json(section(cfg, "ppo"));
     config_reader tr(section(cfg, "train"), "train");
@@ -158,6 +160,7 @@ inline void register_train(CLI::App& app) {
     auto o = std::make_shared<train_options>();
     auto* cmd = app.add_subcommand("train", "Train a PPO policy on a task's ground-truth reward");
     cmd->add_option("-t,--task", o->task, "Task (see `elemental tasks`)")->capture_default_str();
+    cmd->add_option("--variant", o->variant, "Task variant (ant: reversed_obs, low_gravity, backward)");
     cmd->add_option("--reward", o->reward, "Reward to train on: gt (the task's ground truth)")
         ->check(CLI::IsMember({"gt"}))
         ->capture_default_str();
