@@ -63,3 +63,7 @@ if(TARGET custom_task)
   add_test(NAME example.custom_task
            COMMAND sh -c "rm -rf '${custom_run}' && XDG_CACHE_HOME='${CMAKE_CURRENT_BINARY_DIR}/jit_cache' '$<TARGET_FILE:custom_task>' --out '${custom_run}'")
 endif()
+
+if(TARGET elemental_cli AND TARGET fake_vlm_server)
+  add_test(NAME e2e.openai_then_replay COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e_openai_replay.sh ${CMAKE_BINARY_DIR})
+endif()
