@@ -32,6 +32,7 @@ cell_result done(const std::string& task, const std::string& row, std::uint64_t 
     c.success = success;
     c.reward_correlation = corr;
     c.wall_seconds = 60;
+    c.demo_success = task == "cartpole" ? 499 : 2;
     c.env_steps = 1000000;
     return c;
 }
@@ -159,6 +160,7 @@ TEST_CASE("Table 1 and 2: best over seeds with mean +- sd, offline labels, alias
     CHECK(md_row(t1, "BC") == "| BC | failed |");
     CHECK(md_row(t1, "IRL") == "| IRL | - |");
     CHECK(md_row(t1, "w/o Visual Input [offline]") == "| w/o Visual Input [offline] | = ELEMENTAL: 300.0 † |");
+    CHECK(md_row(t1, "Demonstrations (expert)") == "| Demonstrations (expert) | 499.0 |");
     CHECK(t1.find("† The offline engineer does not read") != std::string::npos);
     const std::string t2 = table2(d).markdown();
     CHECK(t2.find("| Random") == std::string::npos);
@@ -196,6 +198,7 @@ TEST_CASE("Table 3 compares the Ant variants for EUREKA, ELEMENTAL and ELEMENTAL
     CHECK(md.find("| Method | Ant Original | w/ Reversed Obs | w/ Lighter Gravity | Ant Running Backward |") != std::string::npos);
     CHECK(md_row(md, "EUREKA") == "| EUREKA | 2.50 | - | - | 1.25 |");
     CHECK(md_row(md, "ELEMENTAL (Ours)") == "| ELEMENTAL (Ours) | - | - | 3.00 | - |");
+    CHECK(md_row(md, "Demonstrations (expert)") == "| Demonstrations (expert) | 2.00 | - | 2.00 | 2.00 |");
     CHECK(md.find("GT Reward") == std::string::npos);
     CHECK(metric_csv(d, 0, true).find("ant,backward,eureka,EUREKA,1,1.2500") != std::string::npos);
 }

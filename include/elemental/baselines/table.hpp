@@ -223,6 +223,7 @@ struct cell_result {
     std::uint64_t seed = 0;
     state status = state::missing;
     double success = NAN, episode_length = NAN, reward_correlation = NAN, wall_seconds = NAN;
+    double demo_success = NAN; ///< the demonstrations' own success (what the methods learn from)
     std::int64_t env_steps = 0;
     std::string backend = "none";
     bool language_model = false;
@@ -262,6 +263,7 @@ inline cell_result read_cell(const std::filesystem::path& dir, cell_result c) {
             c.error = "no usable candidate";
         }
         c.wall_seconds = num_from(s.value("wall_seconds", json()));
+        c.demo_success = num_from(s.value("demo_success", json()));
         c.env_steps = s.value("env_steps", std::int64_t{0});
         if (s.contains("vlm") && s["vlm"].is_object()) {
             c.backend = s["vlm"].value("backend", std::string("none"));
@@ -294,6 +296,18 @@ struct table_data {
     bool language_model = true;           ///< false: the offline engineer wrote the model rows
     std::vector<cell_result> cells;
     double grid_wall_seconds = NAN;       ///< this invocation's wall time (NaN when unknown)
+
+    /// Mean success of the demonstrations the (task, variant) cells learned from (NaN if none).
+    [[nodiscard]] double demo_success(const std::string& task, const std::string& variant) const {
+        double sum = 0;
+        int n = 0;
+        for (const auto& c : cells)
+            if (c.task == task && c.variant == variant && std::isfinite(c.demo_success)) {
+                sum += c.demo_success;
+                ++n;
+            }
+        return n ? sum / n : NAN;
+    }
 
     [[nodiscard]] const cell_result* find(const std::string& task, const std::string& variant, const std::string& row,
                                           std::uint64_t seed) const {
@@ -471,6 +485,11 @@ inline detail::text_table table1(const table_data& d) {
         }
         t.rows.push_back(std::move(row));
     }
+    std::vector<std::string> demo = {"Demonstrations (expert)"};
+    for (const auto& task : d.tasks) demo.push_back(detail::fmt(d.demo_success(task, "original"), task == "cartpole" ? 1 : 2));
+    t.rows.push_back(std::move(demo));
+    t.notes.push_back("Demonstrations: the success of the demonstrations every method learns from (rolled out from the "
+                      "task's shipped expert; mean over seeds).");
     if (alias) t.notes.push_back(alias_note());
     return t;
 }
@@ -518,6 +537,12 @@ inline std::optional<detail::text_table> table3(const table_data& d) {
         }
         t.rows.push_back(std::move(row));
     }
+    std::vector<std::string> demo = {"Demonstrations (expert)"};
+    for (const auto& v : ant_variants()) demo.push_back(detail::fmt(d.demo_success("ant", v), 2));
+    t.rows.push_back(std::move(demo));
+    t.notes.push_back("Demonstrations: the success of the demonstrations of each variant. A variant whose demonstrations "
+                      "do not accomplish it (an expert of another variant) cannot be learned from them: read its column "
+                      "with that row.");
     if (alias) t.notes.push_back(alias_note());
     return t;
 }
