@@ -13,3 +13,21 @@
 #include <elemental/util/paths.hpp>
 #include <elemental/util/rng.hpp>
 #include <elemental/util/thread_team.hpp>
+
+#include <elemental/demo/dataset.hpp>
+#include <elemental/demo/rollout.hpp>
+#include <elemental/demo/text_demo.hpp>
+#include <elemental/eval/rollout.hpp>
+#include <elemental/features/all.hpp>
+#include <elemental/irl/maxent.hpp>
+#include <elemental/loop/elemental_loop.hpp>
+#include <elemental/loop/feedback.hpp>
+#include <elemental/loop/prompts.hpp>
+#include <elemental/loop/reflector.hpp>
+#include <elemental/report/html.hpp>
+#include <elemental/rl/ppo.hpp>
+#include <elemental/vlm/accounting.hpp>
+#include <elemental/vlm/backend.hpp>
+#include <elemental/vlm/cache.hpp>
+#include <elemental/vlm/message.hpp>
+#include <elemental/vlm/offline.hpp>
