@@ -693,6 +693,7 @@ inline std::string tables_html(const table_data& d) {
          "padding:.6em;border:1px solid #e0c060}.small{font-size:90%;color:#444}</style></head><body>"
          "<h1>elemental: the paper's tables on our tasks</h1>";
     std::string pre = table_preamble(d);
+    for (auto at = pre.find("**"); at != std::string::npos; at = pre.find("**")) pre.erase(at, 2);  // Markdown emphasis
     h << "<div class='note'><pre style='white-space:pre-wrap;font-family:inherit'>" << detail::html_escape(pre) << "</pre></div>";
     h << table1(d).html() << table2(d).html();
     if (auto t3 = table3(d)) h << t3->html();
