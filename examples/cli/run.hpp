@@ -76,7 +76,11 @@ template <class W>
 demo_set run_demos(const run_dir& dir, const typename W::config& tcfg, const task_spec& spec, std::uint64_t seed,
                    const std::string& input) {
     if (dir.exists("demos/demos.json")) return load_demos(dir.path("demos"), spec);
-    const fs::path expert = task_dir(spec.name) / "expert.json";
+    // A variant's own expert (tasks/<task>/expert_<variant>.json) when there is one: the paper's
+    // Ant variants are demonstrated in the variant itself (running backward, reversed inputs).
+    fs::path expert = task_dir(spec.name) / "expert.json";
+    if constexpr (requires { tcfg.variant; })
+        if (const fs::path v = task_dir(spec.name) / ("expert_" + tcfg.variant + ".json"); fs::exists(v)) expert = v;
     if (!fs::exists(expert))
         throw io_error("elemental.io.missing", "no expert for task " + spec.name + " at " + expert.string() +
                                                    " (train one: elemental train --task " + spec.name + " --reward gt)");
@@ -251,10 +255,16 @@ inline void register_run(CLI::App& app) {
             check_method(o->method);
             cfg = resolve_run_config(*o);
             root = o->out.empty() ? fs::path("runs") / (o->task + "-seed" + std::to_string(o->seed)) : fs::path(o->out);
-            if (fs::exists(root / "config.json"))
-                throw io_error("elemental.run.exists", root.string() + " already holds a run: use --resume " + root.string() +
-                                                           " to continue it, or --out for a new directory");
-            run_dir(root).write_json("config.json", cfg);
+            if (fs::exists(root / "config.json")) {
+                // The same command again continues (or just re-reports) its own run; a different
+                // configuration never overwrites one.
+                if (read_json_file(root / "config.json") != cfg)
+                    throw io_error("elemental.run.exists", root.string() + " holds a run with another configuration: use --resume " +
+                                                               root.string() + " to continue it, or --out for a new directory");
+                std::cerr << "elemental: " << root.string() << " holds this run already: resuming it\n";
+            } else {
+                run_dir(root).write_json("config.json", cfg);
+            }
         }
         const int rc = with_task(eff.task, [&]<class W>(std::type_identity<W>) { return run_method<W>(eff, root, cfg); });
         std::cout << "run directory: " << root.string() << "\n";
