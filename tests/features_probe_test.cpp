@@ -372,6 +372,10 @@ TEST_CASE("raw observations: every index a feature, named from the layout") {
 }
 
 TEST_CASE("nothing left behind: no child process, no build directory, nothing outside the cache") {
+    // Self-contained (ctest runs each case in its own process): a good build and a crash
+    // first, then look at what is left.
+    REQUIRE(build(reply_with("f(\"x\") = obs_buf[0];")).ok());
+    CHECK(build(reply_with("f(\"a\") = obs_buf[1 << 28];")).diag.tag == "elemental.probe.crash");
     CHECK(no_children_left());
     const fs::path root = fs::path(the_cache.dir) / "elemental";
     CHECK(fs::is_empty(root / "tmp"));
