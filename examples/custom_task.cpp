@@ -13,6 +13,7 @@
 #include <elemental/demo/rollout.hpp>
 #include <elemental/features/build.hpp>
 #include <elemental/loop/elemental_loop.hpp>
+#include <elemental/loop/jit_features.hpp>
 #include <elemental/loop/reflector.hpp>
 #include <elemental/rl/ppo.hpp>
 #include <elemental/sim/bullet_world.hpp>
@@ -175,18 +176,7 @@ int main(int argc, char** argv) {
 
         auto backend = std::make_shared<vlm::offline_backend>(spec, ctx.demo_obs);
         vlm_reflector reflector(backend, prompt_set::load(), demo_input::none);
-        auto jit = std::make_shared<jit_compiler>();
-        auto build = [jit, &spec, probe = ctx.demo_obs](const std::string& reply) {
-            feature_build<feature_module> b;
-            auto c = build_features(*jit, reply, spec, probe);
-            b.source = c.source;
-            if (c.ok()) b.features = std::move(c.module);
-            else {
-                b.tag = c.diag.tag;
-                b.diagnostic = c.diag.str();
-            }
-            return b;
-        };
+        const auto build = jit_feature_builder(std::make_shared<const jit_compiler>(), spec, ctx.demo_obs);
         ElementalLoop<env_t, feature_module, ppo, vlm_reflector> loop(
             lcfg, [tcfg](int n, std::uint64_t s) { return std::make_unique<env_t>(tcfg, vec_env_options{n, 2, s}); },
             [&spec, pcfg](std::uint64_t s) { return ppo(spec.obs_dim, spec.act_dim, pcfg, s); }, build, std::move(reflector),

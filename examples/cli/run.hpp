@@ -17,6 +17,7 @@
 #include <elemental/demo/visual_demo.hpp>
 #include <elemental/features/build.hpp>
 #include <elemental/loop/elemental_loop.hpp>
+#include <elemental/loop/jit_features.hpp>
 #include <elemental/loop/reflector.hpp>
 #include <elemental/render/image.hpp>
 #include <elemental/rl/ppo.hpp>
@@ -156,18 +157,7 @@ int run_elemental(const run_options& o, const fs::path& root, json cfg) {
         both << probe, r;
         probe = std::move(both);
     }
-    auto jit = std::make_shared<jit_compiler>(jit_options{});
-    auto build = [jit, &spec, probe](const std::string& reply) {
-        feature_build<feature_module> b;
-        auto c = build_features(*jit, reply, spec, probe);
-        b.source = c.source;
-        if (c.ok()) b.features = std::move(c.module);
-        else {
-            b.tag = c.diag.tag;
-            b.diagnostic = c.diag.str();
-        }
-        return b;
-    };
+    const auto build = jit_feature_builder(std::make_shared<const jit_compiler>(jit_options{}), spec, std::move(probe));
     const int threads = lcfg.threads;
     auto make_env = [tcfg, threads](int n, std::uint64_t seed) {
         return std::make_unique<env_t>(tcfg, vec_env_options{.num_envs = n, .threads = threads, .seed = seed});
