@@ -14,6 +14,8 @@
 #include <elemental/loop/elemental_loop.hpp>
 #include <elemental/loop/reflector.hpp>
 
+#include "toy_problem.hpp"
+
 #include <doctest/doctest.h>
 
 #include <cstdlib>
@@ -31,52 +33,7 @@ fs::path temp_dir(const std::string& name) {
     return p;
 }
 
-class point_env {
-public:
-    explicit point_env(int n) : n_(n) {
-        spec_.name = "point";
-        spec_.description = "to reach x = 1";
-        spec_.obs_dim = 1;
-        spec_.act_dim = 1;
-        spec_.max_episode_length = 21;
-        spec_.layout = {{"x", 0, 1, "position"}};
-        b_.resize(1, n);
-        x_.setZero(1, n);
-    }
-    const task_spec& spec() const { return spec_; }
-    int num_envs() const { return n_; }
-    std::string_view observation_source() const { return "obs_buf[0] = x;"; }
-    const Eigen::MatrixXf& reset() {
-        x_.setZero();
-        t_ = 0;
-        b_.obs = x_;
-        return b_.obs;
-    }
-    const step_batch& step(const Eigen::MatrixXf& a) {
-        x_ += 0.1f * a.cwiseMax(-1.0f).cwiseMin(1.0f);
-        b_.next_obs = x_;
-        ++t_;
-        const bool end = t_ >= 20;
-        for (int i = 0; i < n_; ++i) {
-            b_.reward[i] = -std::abs(x_(0, i) - 1.0f);
-            b_.done[static_cast<std::size_t>(i)] = end;
-            b_.timeout[static_cast<std::size_t>(i)] = end;
-            b_.episode_length[static_cast<std::size_t>(i)] = t_;
-        }
-        if (end) {
-            x_.setZero();
-            t_ = 0;
-        }
-        b_.obs = x_;
-        return b_;
-    }
-
-private:
-    int n_, t_ = 0;
-    task_spec spec_;
-    step_batch b_;
-    Eigen::MatrixXf x_;
-};
+using toy::point_env;
 
 /// Picks the best constant action on the given reward, and records the rewards it was given.
 class constant_action_search {

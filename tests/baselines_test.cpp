@@ -10,6 +10,8 @@
 #include <elemental/features/build.hpp>
 #include <elemental/vlm/offline.hpp>
 
+#include "toy_problem.hpp"
+
 #include <doctest/doctest.h>
 
 #include <filesystem>
@@ -26,56 +28,7 @@ fs::path temp_dir(const char* name) {
     return p;
 }
 
-/// N points on a line; action moves x by 0.1 a; 20-step episodes. Success per step: x > 0.5.
-class point_env {
-public:
-    explicit point_env(int n) : n_(n) {
-        spec_.name = "point";
-        spec_.description = "to reach x = 1";
-        spec_.obs_dim = 1;
-        spec_.act_dim = 1;
-        spec_.max_episode_length = 21;
-        spec_.success = success_kind::mean_per_step;
-        spec_.success_name = "share of steps past 0.5";
-        spec_.layout = {{"x", 0, 1, "position"}};
-        b_.resize(1, n);
-        x_.setZero(1, n);
-    }
-    const task_spec& spec() const { return spec_; }
-    int num_envs() const { return n_; }
-    std::string_view observation_source() const { return "obs_buf[0] = x;"; }
-    const Eigen::MatrixXf& reset() {
-        x_.setZero();
-        t_ = 0;
-        b_.obs = x_;
-        return b_.obs;
-    }
-    const step_batch& step(const Eigen::MatrixXf& a) {
-        x_ += 0.1f * a.cwiseMax(-1.0f).cwiseMin(1.0f);
-        b_.next_obs = x_;
-        ++t_;
-        const bool end = t_ >= 20;
-        for (int i = 0; i < n_; ++i) {
-            b_.reward[i] = -std::abs(x_(0, i) - 1.0f);
-            b_.success[i] = x_(0, i) > 0.5f ? 1.0f : 0.0f;
-            b_.done[static_cast<std::size_t>(i)] = end;
-            b_.timeout[static_cast<std::size_t>(i)] = end;
-            b_.episode_length[static_cast<std::size_t>(i)] = t_;
-        }
-        if (end) {
-            x_.setZero();
-            t_ = 0;
-        }
-        b_.obs = x_;
-        return b_;
-    }
-
-private:
-    int n_, t_ = 0;
-    task_spec spec_;
-    step_batch b_;
-    Eigen::MatrixXf x_;
-};
+using toy::point_env;
 
 /// Picks the constant action in {-1, -0.5, 0, 0.5, 1} with the highest given return.
 class constant_action_search {

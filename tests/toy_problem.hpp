@@ -10,7 +10,8 @@
 
 namespace elemental::toy {
 
-/// N points on a line; action moves x by 0.1 a; 20-step episodes; ground truth prefers x = 1.
+/// N points on a line; action moves x by 0.1 a; 20-step episodes; ground truth prefers x = 1;
+/// success per step: x > 0.5.
 class point_env {
 public:
     explicit point_env(int n) : n_(n) {
@@ -19,6 +20,8 @@ public:
         spec_.obs_dim = 1;
         spec_.act_dim = 1;
         spec_.max_episode_length = 21;
+        spec_.success = success_kind::mean_per_step;
+        spec_.success_name = "share of steps past 0.5";
         spec_.layout = {{"x", 0, 1, "position"}};
         b_.resize(1, n);
         x_.setZero(1, n);
@@ -39,9 +42,10 @@ public:
         const bool end = t_ >= 20;
         for (int i = 0; i < n_; ++i) {
             b_.reward[i] = -std::abs(x_(0, i) - 1.0f);
-            b_.done[i] = end;
-            b_.timeout[i] = end;
-            b_.episode_length[i] = t_;
+            b_.success[i] = x_(0, i) > 0.5f ? 1.0f : 0.0f;
+            b_.done[static_cast<std::size_t>(i)] = end;
+            b_.timeout[static_cast<std::size_t>(i)] = end;
+            b_.episode_length[static_cast<std::size_t>(i)] = t_;
         }
         if (end) {
             x_.setZero();
