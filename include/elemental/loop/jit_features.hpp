@@ -11,7 +11,8 @@
 
 namespace elemental {
 
-/// Builds replies for `spec`, probing each module on `probe_states` (obs_dim x N real states).
+/// Builds replies for `spec` (which must outlive the builder), probing each module on
+/// `probe_states` (obs_dim x N real states).
 inline std::function<feature_build<feature_module>(const std::string&)>
 jit_feature_builder(std::shared_ptr<const jit_compiler> jit, const task_spec& spec, Eigen::MatrixXf probe_states) {
     return [jit = std::move(jit), &spec, probe = std::move(probe_states)](const std::string& reply) {
