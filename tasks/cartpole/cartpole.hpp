@@ -10,9 +10,11 @@
 ///
 /// Where ours differs from IsaacGym's, and why:
 /// - The model is a Featherstone btMultiBody (fixed rail, cart link, pole link) instead of the
-///   URDF in PhysX; cart 1 kg box 0.5 x 0.3 x 0.2 m, pole 0.5 kg box 0.04 x 0.05 x 1.0 m hinged
-///   at its bottom end. IsaacGym's URDF masses are not restated in the reference, so these are
-///   ours; the reward, resets and metric are exactly the reference's.
+///   URDF in PhysX; cart 3 kg box 0.5 x 0.3 x 0.2 m, pole 1 kg box 0.04 x 0.05 x 1.0 m hinged
+///   at its bottom end. The reference does not restate IsaacGym's inertias (its URDF has none,
+///   and a pole velocity limit we do not copy), so the masses are calibrated instead: uniform
+///   random actions last 27.4 steps here against IsaacGym's 25.4 (1 kg / 0.5 kg gave 15.7). The
+///   reward, resets and metric are exactly the reference's.
 /// - Joint damping is zero (as the reference: stiffness and damping 0), Bullet's default link
 ///   damping is switched off for the same reason.
 #include <elemental/sim/bullet_world.hpp>
@@ -40,8 +42,8 @@ struct cartpole_config {
     double cart_vel_cost = 0.01;
     double pole_vel_cost = 0.005;
     double failure_reward = -2.0;
-    double cart_mass = 1.0;
-    double pole_mass = 0.5;
+    double cart_mass = 3.0;
+    double pole_mass = 1.0;
     double pole_length = 1.0;
     bullet_settings physics{};
     /// Step with bullet_world::step_articulated (nothing in Cartpole collides); false runs the
