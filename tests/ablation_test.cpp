@@ -66,21 +66,7 @@ private:
     float action_ = 0;
 };
 
-class two_features {
-public:
-    int num_features() const { return 2; }
-    const std::vector<std::string>& names() const { return names_; }
-    void compute(const Eigen::MatrixXf& obs, Eigen::MatrixXf& out) {
-        out.resize(2, obs.cols());
-        for (Eigen::Index i = 0; i < obs.cols(); ++i) {
-            out(0, i) = 1.0f / (1.0f + 4.0f * (obs(0, i) - 1.0f) * (obs(0, i) - 1.0f));
-            out(1, i) = 1.0f / (1.0f + 4.0f * (obs(0, i) + 1.0f) * (obs(0, i) + 1.0f));
-        }
-    }
-
-private:
-    std::vector<std::string> names_{"near_plus", "near_minus"};
-};
+using toy::two_features;
 
 /// Records what the loop hands it.
 struct counting_reflector {
