@@ -174,7 +174,7 @@ int main(int argc, char** argv) {
         pcfg.minibatch_size = 1024;
         pcfg.mini_epochs = 4;
 
-        auto backend = std::make_shared<vlm::offline_backend>(spec, ctx.demo_obs);
+        auto backend = std::make_shared<vlm::offline_backend>(spec, states.trajectories);
         vlm_reflector reflector(backend, prompt_set::load(), demo_input::none);
         const auto build = jit_feature_builder(std::make_shared<const jit_compiler>(), spec, ctx.demo_obs);
         ElementalLoop<env_t, feature_module, ppo, vlm_reflector> loop(

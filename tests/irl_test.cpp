@@ -2,6 +2,8 @@
 
 #include <doctest/doctest.h>
 
+#include <cmath>
+
 using namespace elemental;
 
 TEST_CASE("feature counts: trajectory sums averaged over trajectories (Eq. 4) and per-step means") {
@@ -62,6 +64,49 @@ TEST_CASE("IRL update: a zero gradient leaves theta as it was (no division by ze
     irl_update(t, Eigen::VectorXd::Zero(2), irl_options{});
     CHECK(t(0) == doctest::Approx(0.5));
     CHECK(std::isfinite(t(1)));
+}
+
+TEST_CASE("feature count standard errors against hand-computed values") {
+    Eigen::MatrixXd sums(2, 3);
+    sums << 10, 20, 30,  // feature a: mean 20, sample variance 100 -> se sqrt(100 / 3)
+        4, 4, 4;          // feature b: no spread
+    const std::vector<int> len{10, 10, 20};
+    const auto se = feature_count_stderr(sums, len, feature_count_mode::trajectory_sum);
+    CHECK(se(0) == doctest::Approx(std::sqrt(100.0 / 3.0)));
+    CHECK(se(1) == doctest::Approx(0.0));
+    // Per-step means: a = (1, 2, 1.5): mean 1.5, sample variance 0.25 -> se sqrt(0.25 / 3).
+    const auto sm = feature_count_stderr(sums, len, feature_count_mode::step_mean);
+    CHECK(sm(0) == doctest::Approx(std::sqrt(0.25 / 3.0)));
+    // One trajectory: no spread can be measured.
+    CHECK(feature_count_stderr(sums.leftCols(1), {10}, feature_count_mode::trajectory_sum).isZero());
+}
+
+TEST_CASE("significant gradient: components within noise are zeroed, so a matched feature keeps its weight") {
+    Eigen::VectorXd grad(3), se_demo(3), se_pol(3);
+    grad << 3.0, -0.5, 1.0;
+    se_demo << 0.3, 0.3, 0.0;
+    se_pol << 0.4, 0.4, 0.6;  // combined se 0.5, 0.5, 0.6
+    const auto g = significant_gradient(grad, se_demo, se_pol, 2.0);
+    CHECK(g(0) == 3.0);  // 3 > 2 x 0.5
+    CHECK(g(1) == 0.0);  // 0.5 <= 1.0
+    CHECK(g(2) == 0.0);  // 1.0 <= 1.2
+    CHECK(significant_gradient(grad, se_demo, se_pol, 0.0) == grad);  // z = 0: the paper's update
+    // A match floor: gaps resolved by the samples but smaller than the floor count as matched.
+    Eigen::VectorXd floor(3);
+    floor << 3.5, 0.1, 0.1;
+    const auto f = significant_gradient(grad, se_demo, se_pol, 0.0, floor);
+    CHECK(f(0) == 0.0);   // 3 < 3.5
+    CHECK(f(1) == -0.5);  // 0.5 >= 0.1
+    CHECK(f(2) == 1.0);
+
+    // Through the update: only feature 0 moves; with everything in noise theta stays put.
+    Eigen::VectorXd t = uniform_weights(3);
+    irl_update(t, g, irl_options{});
+    CHECK(t(0) > t(1));
+    CHECK(t(1) == doctest::Approx(t(2)));
+    Eigen::VectorXd u = uniform_weights(3);
+    irl_update(u, significant_gradient(grad, se_demo, se_pol, 10.0), irl_options{});
+    CHECK(u == uniform_weights(3));
 }
 
 TEST_CASE("episode accumulator closes per-world sums at done") {

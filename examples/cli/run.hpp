@@ -129,7 +129,7 @@ int run_elemental(const run_options& o, const fs::path& root, json cfg) {
 
     // The backend, recorded into RUN/vlm so that every exchange is kept and a run can be replayed.
     std::unique_ptr<vlm::backend> inner;
-    if (vlm_spec == "offline") inner = std::make_unique<vlm::offline_backend>(spec, ctx.demo_obs);
+    if (vlm_spec == "offline") inner = std::make_unique<vlm::offline_backend>(spec, states.trajectories);
     else inner = vlm::backend_registry::global().make(vlm_spec, section(cfg, "vlm"));
     const bool is_lm = inner->is_language_model();
     const std::string backend_name = inner->name();

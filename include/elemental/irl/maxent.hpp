@@ -4,9 +4,11 @@
 /// R_theta(s) = theta . phi(s); the gradient is the difference of feature counts between the
 /// demonstrations and the current policy (Eq. 4); it is L1-normalised (Eq. 5), added with step
 /// alpha, and theta is L1-normalised again (Eq. 6). Each normalisation can be switched off for
-/// the paper's ablations. Pure math: no physics, no networks.
+/// the paper's ablations. One addition (irl_options::noise_z, 0 switches it off): gradient
+/// components within sampling noise are zeroed before Eq. 5. Pure math: no physics, no networks.
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -25,6 +27,16 @@ struct irl_options {
     bool normalize_gradient = true; ///< Eq. 5 (ablation: off)
     bool normalize_weights = true;  ///< Eq. 6 (ablation: off)
     feature_count_mode counts = feature_count_mode::trajectory_sum;
+    /// Gradient components within `noise_z` standard errors of zero (the demonstrations' and the
+    /// policy's sampling error of their counts) are set to zero before Eq. 5, so that once the
+    /// policy matches a feature, sampling noise is not blown up to a full-size step by the L1
+    /// normalisation (which can flip a weight's sign). 0 applies the paper's update exactly.
+    double noise_z = 2.0;
+    /// ... and so are components smaller than `match_tolerance` times the features' mean spread
+    /// over the demonstration states (per step; times the mean demonstration length for
+    /// trajectory sums): a gap a tenth of the features' typical variation is matched, however
+    /// many samples resolve it. 0 switches this off.
+    double match_tolerance = 0.1;
 };
 
 /// Feature counts of trajectories given as per-trajectory sums and lengths.
@@ -37,6 +49,39 @@ inline Eigen::VectorXd feature_counts(const Eigen::MatrixXd& sums, const std::ve
     double steps = 0;
     for (int l : lengths) steps += l;
     return sums.rowwise().sum() / (steps > 0 ? steps : 1.0);
+}
+
+/// Standard error of `feature_counts(sums, lengths, mode)` per feature: the spread of the
+/// per-trajectory values (sums, or per-step means) over sqrt(number of trajectories). Zero for
+/// fewer than two trajectories.
+inline Eigen::VectorXd feature_count_stderr(const Eigen::MatrixXd& sums, const std::vector<int>& lengths,
+                                            feature_count_mode mode) {
+    const auto n = sums.cols();
+    if (n < 2) return Eigen::VectorXd::Zero(sums.rows());
+    Eigen::MatrixXd v = sums;
+    if (mode == feature_count_mode::step_mean)
+        for (Eigen::Index j = 0; j < n; ++j) {
+            const auto len = j < static_cast<Eigen::Index>(lengths.size()) ? lengths[static_cast<std::size_t>(j)] : 1;
+            v.col(j) /= std::max(len, 1);
+        }
+    const Eigen::VectorXd mean = v.rowwise().mean();
+    const Eigen::VectorXd var = (v.colwise() - mean).array().square().rowwise().sum() / static_cast<double>(n - 1);
+    return (var / static_cast<double>(n)).cwiseSqrt();
+}
+
+/// The gradient with every component within `z` combined standard errors of zero, or within
+/// `matched` (a per-feature gap already small enough to count as matched), set to zero
+/// (irl_options::noise_z, match_tolerance). z <= 0 and an empty `matched` return it unchanged.
+inline Eigen::VectorXd significant_gradient(const Eigen::VectorXd& gradient, const Eigen::VectorXd& demo_stderr,
+                                            const Eigen::VectorXd& policy_stderr, double z,
+                                            const Eigen::VectorXd& matched = Eigen::VectorXd()) {
+    Eigen::VectorXd g = gradient;
+    for (Eigen::Index k = 0; k < g.size(); ++k) {
+        const double se = std::sqrt(demo_stderr(k) * demo_stderr(k) + policy_stderr(k) * policy_stderr(k));
+        const double floor = k < matched.size() ? matched(k) : 0.0;
+        if ((z > 0 && std::abs(g(k)) <= z * se) || std::abs(g(k)) < floor) g(k) = 0.0;
+    }
+    return g;
 }
 
 /// theta = (1/n, ..., 1/n): the paper's initialisation.

@@ -61,6 +61,8 @@ struct loop_config {
         c.irl.normalize_weights = r.boolean("normalize_weights", c.irl.normalize_weights);
         const auto counts = r.string("feature_counts", "trajectory_sum", {"trajectory_sum", "step_mean"});
         c.irl.counts = counts == "step_mean" ? feature_count_mode::step_mean : feature_count_mode::trajectory_sum;
+        c.irl.noise_z = r.number("gradient_noise_z", c.irl.noise_z, 0.0, 100.0);
+        c.irl.match_tolerance = r.number("gradient_match_tolerance", c.irl.match_tolerance, 0.0, 100.0);
         c.policy_epochs = r.number("policy_epochs", c.policy_epochs, 1, 100000);
         c.counts_from_training = r.boolean("counts_from_training", c.counts_from_training);
         c.train_envs = r.number("train_envs", c.train_envs, 1, 65536);
@@ -77,6 +79,7 @@ struct loop_config {
                 {"selection", selection}, {"irl_iterations", irl.iterations}, {"alpha", irl.alpha},
                 {"normalize_gradient", irl.normalize_gradient}, {"normalize_weights", irl.normalize_weights},
                 {"feature_counts", irl.counts == feature_count_mode::step_mean ? "step_mean" : "trajectory_sum"},
+                {"gradient_noise_z", irl.noise_z}, {"gradient_match_tolerance", irl.match_tolerance},
                 {"policy_epochs", policy_epochs}, {"counts_from_training", counts_from_training},
                 {"train_envs", train_envs}, {"eval_envs", eval_envs}, {"threads", threads},
                 {"feedback_steps", feedback_steps}, {"reflection", reflection}, {"seed", seed}};
@@ -331,17 +334,29 @@ private:
         // Demonstration feature counts (Eq. 4) and per-step means (Box 2).
         Eigen::MatrixXd demo_sums(nf, static_cast<Eigen::Index>(demos_.trajectories.size()));
         std::vector<int> demo_len;
-        Eigen::VectorXd demo_step_sum = Eigen::VectorXd::Zero(nf);
+        Eigen::VectorXd demo_step_sum = Eigen::VectorXd::Zero(nf), demo_step_sq = Eigen::VectorXd::Zero(nf);
         double demo_steps = 0;
         Eigen::MatrixXf buf;
         for (std::size_t j = 0; j < demos_.trajectories.size(); ++j) {
             phi.compute(demos_.trajectories[j], buf);
             demo_sums.col(static_cast<Eigen::Index>(j)) = buf.cast<double>().rowwise().sum();
             demo_step_sum += buf.cast<double>().rowwise().sum();
+            demo_step_sq += buf.cast<double>().array().square().matrix().rowwise().sum();
             demo_steps += static_cast<double>(buf.cols());
             demo_len.push_back(static_cast<int>(buf.cols()));
         }
         const Eigen::VectorXd demo_counts = feature_counts(demo_sums, demo_len, cfg_.irl.counts);
+        const Eigen::VectorXd demo_stderr = feature_count_stderr(demo_sums, demo_len, cfg_.irl.counts);
+        // A gap below match_tolerance x the features' typical per-step spread over the
+        // demonstrations is matched. One floor for all features: Eq. 5 compares raw gaps across
+        // features, so the floor is on that common scale (a nearly flat feature's tiny gap is not
+        // blown up into a full-size step).
+        const Eigen::VectorXd demo_step_mean = demo_step_sum / std::max(demo_steps, 1.0);
+        const Eigen::VectorXd demo_step_sd =
+            (demo_step_sq / std::max(demo_steps, 1.0) - demo_step_mean.cwiseProduct(demo_step_mean)).cwiseMax(0.0).cwiseSqrt();
+        const Eigen::VectorXd matched = Eigen::VectorXd::Constant(
+            nf, cfg_.irl.match_tolerance * (nf > 0 ? demo_step_sd.mean() : 0.0) *
+                    (cfg_.irl.counts == feature_count_mode::trajectory_sum ? demos_.mean_length() : 1.0));
         const Eigen::VectorXd demo_means = demo_step_sum / std::max(demo_steps, 1.0);
 
         Eigen::VectorXd theta = uniform_weights(nf);
@@ -389,12 +404,16 @@ private:
             }
             const Eigen::VectorXd pol_counts = feature_counts(pol_sums, pol_len, cfg_.irl.counts);
             const Eigen::VectorXd theta_before = theta;
+            const Eigen::VectorXd pol_stderr = feature_count_stderr(pol_sums, pol_len, cfg_.irl.counts);
             const Eigen::VectorXd grad = irl_gradient(demo_counts, pol_counts);
-            const Eigen::VectorXd applied = irl_update(theta, grad, cfg_.irl);
+            const Eigen::VectorXd applied =
+                irl_update(theta, significant_gradient(grad, demo_stderr, pol_stderr, cfg_.irl.noise_z, matched), cfg_.irl);
             theta_f = theta.cast<float>();
             history.push_back({{"irl_step", m},
                                {"theta_before", to_json_vec(theta_before)},
                                {"gradient", to_json_vec(grad)},
+                               {"demo_counts_stderr", to_json_vec(demo_stderr)},
+                               {"policy_counts_stderr", to_json_vec(pol_stderr)},
                                {"applied", to_json_vec(applied)},
                                {"theta", to_json_vec(theta)},
                                {"demo_counts", to_json_vec(demo_counts)},
@@ -410,7 +429,7 @@ private:
             log("  IRL step " + std::to_string(m + 1) + "/" + std::to_string(cfg_.irl.iterations) + ": policy episode length " +
                 feedback_number(st.episode_length) + ", success " + feedback_number(st.success) +
                 ", |grad|_1 " + feedback_number(grad.lpNorm<1>()));
-            dir_.write_json(cdir + "/irl.json", {{"names", phi.names()}, {"history", history}});
+            dir_.write_json(cdir + "/irl.json", {{"names", phi.names()}, {"match_floor", to_json_vec(matched)}, {"history", history}});
             if (last_report.diverged) break;
         }
 

@@ -19,6 +19,11 @@ struct obs_field {
     int begin = 0;       ///< first index
     int end = 0;         ///< one past the last index
     std::string meaning; ///< units and scaling, as shown to the model
+    /// Where the task fails: an episode ends as a failure once a value of this field leaves
+    /// [fail_below, fail_above] (infinite: no such limit). `meaning` says it in words for the
+    /// model; these numbers let programs (the offline feature engineer) scale by the task's range.
+    double fail_below = -std::numeric_limits<double>::infinity();
+    double fail_above = std::numeric_limits<double>::infinity();
 };
 
 /// How the paper's "task success" is computed from steps (reference/isaacgym_tasks.md).

@@ -5,21 +5,26 @@
 ///
 /// It answers the same conversations a VLM gets and replies in the same shape (prose, then one
 /// ```cpp block in the feature contract), but it does not read the prose or the picture. It reads
-/// the task's declared observation layout and the demonstration statistics it is built with:
-/// - draft: sample k writes one family of bounded, demo-centred features: (0) an absolute-value
-///   closeness 1/(1+|z|) per observation index, z = (obs - centre) / scale, centred on zero for
-///   quantities the demonstration keeps near zero (|mean| <= sd) and on the demo mean otherwise
-///   (the "abs variant": it rewards small magnitudes linearly, as hand-written rewards penalise
-///   |velocity|); (1) a wider Gaussian
-///   closeness per index plus a clipped linear feature for indices the demonstration keeps away
-///   from zero (a velocity the demo holds); (2) closeness per index for narrow fields and one
-///   aggregate closeness per wide field (joint vectors, sensors). Wide layouts are aggregated
-///   so no family exceeds 64 features.
+/// the task's declared observation layout (with any failure limits a field declares) and the
+/// demonstration trajectories it is built with. Every closeness feature is centred where the
+/// demonstrations *settle* (the mean over the second half of each trajectory; zero for a quantity
+/// they keep around zero) and scaled by the demonstrations' whole range around that centre, start
+/// transient included, or by the distance to the nearest failure limit when the field declares
+/// one and it is wider (the prompt's tip: normalise each feature to a fixed range).
+/// - draft: sample k writes one family: (0) per index a linear closeness 1 - min(|z|, 1) (as
+///   hand-written rewards penalise |velocity|), or, for a field with a failure limit, a Gaussian
+///   margin that is flat at the centre and falls off towards the limit (as rewards penalise
+///   angle^2); (1) a Gaussian closeness per index plus a clipped linear feature for indices the
+///   demonstration keeps away from zero (a velocity the demo holds); (2) a Cauchy closeness per
+///   index for narrow fields and one aggregate closeness per wide field (joint vectors, sensors).
+///   Wide layouts are aggregated so no family exceeds 64 features.
 /// - reflect: it parses Box 2 (demo means, policy means, IRL weights) and applies the paper's
-///   tips mechanically: drop near-zero-weight features (tip 3); rescale features whose demo and
-///   policy means differ a lot (tip 2a: sample 0 widens, sample 1 narrows); sample 2 rewrites the
-///   form of mismatched features (Cauchy -> abs -> Gaussian -> Cauchy) and adds linear variants
-///   for directional quantities (tip 2b).
+///   tips mechanically: tip 3 drops a feature whose part in the learned reward's variation over
+///   the demonstrations (|weight| x the feature's spread there) is far below an even share,
+///   keeping at least the two largest; tip 2a rescales features whose demo and policy means
+///   differ a lot (sample 0 widens, sample 1 narrows); sample 2 rewrites the form of mismatched
+///   features (linear -> Gaussian -> Cauchy -> linear; margins stay Gaussian/Cauchy) and adds
+///   linear variants for directional quantities (tip 2b).
 /// Every source carries its own machine-readable spec in `// offline-spec:` lines, from which the
 /// reflection step rebuilds what it wrote before.
 #include <elemental/sim/task_spec.hpp>
@@ -31,6 +36,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <string>
@@ -40,7 +46,7 @@ namespace elemental::vlm {
 
 /// One feature the offline engineer writes.
 struct offline_feature {
-    enum class form { cauchy, gaussian, laplace, linear, aggregate };
+    enum class form { cauchy, gaussian, laplace, linear, aggregate, triangle };
     std::string name;
     form kind = form::cauchy;
     std::vector<int> index;
@@ -57,12 +63,13 @@ inline const char* form_name(offline_feature::form f) {
     case offline_feature::form::laplace: return "laplace";
     case offline_feature::form::linear: return "linear";
     case offline_feature::form::aggregate: return "aggregate";
+    case offline_feature::form::triangle: return "triangle";
     }
     return "cauchy";
 }
 inline bool parse_form(const std::string& s, offline_feature::form& f) {
     for (auto k : {offline_feature::form::cauchy, offline_feature::form::gaussian, offline_feature::form::laplace,
-                   offline_feature::form::linear, offline_feature::form::aggregate})
+                   offline_feature::form::linear, offline_feature::form::aggregate, offline_feature::form::triangle})
         if (s == form_name(k)) {
             f = k;
             return true;
@@ -106,6 +113,10 @@ inline std::string offline_source(const std::vector<offline_feature>& fs) {
             case offline_feature::form::cauchy: s << "        f(\"" << f.name << "\") = 1.0f / (1.0f + z * z);\n"; break;
             case offline_feature::form::gaussian: s << "        f(\"" << f.name << "\") = std::exp(-0.5f * z * z);\n"; break;
             case offline_feature::form::laplace: s << "        f(\"" << f.name << "\") = 1.0f / (1.0f + std::abs(z));\n"; break;
+            case offline_feature::form::triangle:
+                // 1 at the centre, falling linearly to 0 at the edge of the demonstration's range.
+                s << "        f(\"" << f.name << "\") = 1.0f - std::min(std::abs(z), 1.0f);\n";
+                break;
             case offline_feature::form::linear:
                 // Centre 0 and a signed scale: "how far along the demonstration's direction".
                 s << "        f(\"" << f.name << "\") = std::clamp(z, -5.0f, 5.0f);\n";
@@ -117,6 +128,27 @@ inline std::string offline_source(const std::vector<offline_feature>& fs) {
     }
     s << "}\n";
     return s.str();
+}
+
+/// The value `offline_source` computes for feature `f` on one observation (float, as the module).
+inline float offline_value(const offline_feature& f, const float* obs) {
+    if (f.kind == offline_feature::form::aggregate) {
+        float s = 0.0f;
+        for (std::size_t j = 0; j < f.index.size(); ++j) {
+            const float z = (obs[f.index[j]] - f.center[j]) / f.scale[j];
+            s += z * z;
+        }
+        return 1.0f / (1.0f + s / static_cast<float>(f.index.size()));
+    }
+    const float z = (obs[f.index[0]] - f.center[0]) / f.scale[0];
+    switch (f.kind) {
+    case offline_feature::form::cauchy: return 1.0f / (1.0f + z * z);
+    case offline_feature::form::gaussian: return std::exp(-0.5f * z * z);
+    case offline_feature::form::laplace: return 1.0f / (1.0f + std::abs(z));
+    case offline_feature::form::linear: return std::clamp(z, -5.0f, 5.0f);
+    case offline_feature::form::triangle: return 1.0f - std::min(std::abs(z), 1.0f);
+    default: return 0.0f;
+    }
 }
 
 /// Rebuilds the feature set from the `// offline-spec:` lines of a source (or a whole reply).
@@ -195,15 +227,13 @@ inline parsed_feedback parse_feedback_text(const std::string& text) {
 /// The offline engineer as a VLM backend (`--vlm offline`, the default).
 class offline_backend : public backend {
 public:
-    /// `demo_obs`: obs_dim x T, every demonstration state side by side.
+    /// `trajectories`: one obs_dim x T matrix per demonstration (the states its steps reached).
+    offline_backend(task_spec spec, const std::vector<Eigen::MatrixXf>& trajectories) : spec_(std::move(spec)) {
+        measure(trajectories);
+    }
+    /// `demo_obs`: obs_dim x T, every demonstration state side by side (read as one trajectory).
     offline_backend(task_spec spec, const Eigen::MatrixXf& demo_obs) : spec_(std::move(spec)) {
-        const auto d = static_cast<Eigen::Index>(spec_.obs_dim);
-        mean_.setZero(d);
-        sd_.setZero(d);
-        if (demo_obs.cols() > 0 && demo_obs.rows() == d) {
-            mean_ = demo_obs.cast<double>().rowwise().mean();
-            sd_ = ((demo_obs.cast<double>().colwise() - mean_).array().square().rowwise().mean()).sqrt().matrix();
-        }
+        measure(std::vector<Eigen::MatrixXf>{demo_obs});
     }
 
     reply_set complete(const conversation& c, int n) override {
@@ -249,9 +279,10 @@ public:
             }
             for (int i = field.begin; i < field.end; ++i) {
                 const std::string base = width > 1 ? field.name + "_" + std::to_string(i - field.begin) : field.name;
+                const std::string what = base + (held_away(i) ? "_closeness" : "_smallness");
                 if (family == 1) {
-                    offline_feature g{base + "_closeness", offline_feature::form::gaussian, {}, {}, {}};
-                    add_index(g, i, 2.0f);
+                    offline_feature g{what, offline_feature::form::gaussian, {}, {}, {}};
+                    add_index(g, i, 1.0f);
                     fs.push_back(std::move(g));
                     if (directional(i)) {
                         offline_feature l{base + "_along_demo", offline_feature::form::linear, {}, {}, {}};
@@ -259,11 +290,15 @@ public:
                         fs.push_back(std::move(l));
                     }
                 } else if (family == 0) {
-                    offline_feature f{base + (near_zero(i) ? "_smallness" : "_closeness"), offline_feature::form::laplace, {}, {}, {}};
+                    // Linear in |deviation| (as hand-written rewards penalise |velocity|), except
+                    // for a field with a failure limit: there a margin that stays flat near the
+                    // centre and falls off towards the limit (as rewards penalise angle^2).
+                    offline_feature f{what, limited(i) ? offline_feature::form::gaussian : offline_feature::form::triangle,
+                                      {}, {}, {}};
                     add_index(f, i, 1.0f);
                     fs.push_back(std::move(f));
                 } else {
-                    offline_feature f{base + "_closeness", offline_feature::form::cauchy, {}, {}, {}};
+                    offline_feature f{what, offline_feature::form::cauchy, {}, {}, {}};
                     add_index(f, i, 1.0f);
                     fs.push_back(std::move(f));
                 }
@@ -277,19 +312,37 @@ public:
     std::vector<offline_feature> reflect(const std::vector<offline_feature>& previous, const parsed_feedback& fb, int k,
                                          std::string& prose) const {
         const int variant = k % 3;
-        double wmax = 0;
-        for (const auto& [n, w] : fb.weight) wmax = std::max(wmax, std::abs(w));
+        // Tip 3 reads a weight by what it does: |w_k| times the spread of feature k over the
+        // demonstration states is feature k's part in how the learned reward varies there (the
+        // IRL weights are not scale-free: a flat feature can carry a large weight and still not
+        // matter). A feature whose share is far below an even 1/n is "near zero"; the two
+        // largest shares are always kept.
+        const std::size_t n = previous.size();
+        std::vector<double> share(n, 0.0);
+        double share_sum = 0;
+        for (std::size_t j = 0; j < n; ++j) {
+            const double w = fb.weight.count(previous[j].name) ? fb.weight.at(previous[j].name) : 0.0;
+            share[j] = std::abs(w) * demo_spread(previous[j]);
+            share_sum += share[j];
+        }
+        std::vector<double> ranked = share;
+        std::sort(ranked.rbegin(), ranked.rend());
+        const double keep_floor = n >= 2 ? ranked[1] : 0.0;
+        for (auto& v : share) v = share_sum > 0 ? v / share_sum : 1.0 / static_cast<double>(n);
         std::vector<offline_feature> out;
         std::ostringstream why;
         why << "Offline feature engineer (deterministic, not a language model), reflection variant " << variant << ":\n";
-        for (const auto& f : previous) {
+        for (std::size_t j = 0; j < n; ++j) {
+            const offline_feature& f = previous[j];
             const double w = fb.weight.count(f.name) ? fb.weight.at(f.name) : 0.0;
             const double d = fb.demo.count(f.name) ? fb.demo.at(f.name) : 0.0;
             const double p = fb.policy.count(f.name) ? fb.policy.at(f.name) : 0.0;
-            const bool tiny = wmax > 0 && std::abs(w) < 0.1 * wmax;
+            const bool tiny = share[j] < 0.2 / static_cast<double>(n) &&
+                              std::abs(w) * demo_spread(f) < keep_floor;
             const bool mismatch = std::abs(d - p) > 0.25 * (std::abs(d) + std::abs(p)) + 1e-6;
-            if (tiny && previous.size() > 2) {
-                why << "- " << f.name << ": weight " << w << " is near zero (tip 3): dropped.\n";
+            if (tiny && n > 2) {
+                why << "- " << f.name << ": weight " << w << " moves " << feedback_share(share[j])
+                    << " of the learned reward's variation over the demonstrations: near zero (tip 3), dropped.\n";
                 continue;
             }
             offline_feature g = f;
@@ -301,9 +354,13 @@ public:
                     for (auto& s : g.scale) s *= 0.5f;
                     why << "- " << f.name << ": demo " << d << " vs policy " << p << " (tip 2a): scale narrowed x0.5.\n";
                 } else {
-                    if (g.kind == offline_feature::form::cauchy) g.kind = offline_feature::form::laplace;
-                    else if (g.kind == offline_feature::form::laplace) g.kind = offline_feature::form::gaussian;
+                    // Margins of fields with a failure limit stay smooth at the centre (gaussian <-> cauchy).
+                    const bool margin = g.index.size() == 1 && limited(g.index[0]);
+                    if (g.kind == offline_feature::form::triangle || g.kind == offline_feature::form::laplace)
+                        g.kind = offline_feature::form::gaussian;
                     else if (g.kind == offline_feature::form::gaussian) g.kind = offline_feature::form::cauchy;
+                    else if (g.kind == offline_feature::form::cauchy)
+                        g.kind = margin ? offline_feature::form::gaussian : offline_feature::form::triangle;
                     why << "- " << f.name << ": demo " << d << " vs policy " << p << " (tip 2b): rewritten as "
                         << detail::form_name(g.kind) << ".\n";
                     if (g.index.size() == 1 && directional(g.index[0])) {
@@ -328,14 +385,99 @@ public:
     }
 
 private:
+    /// Statistics of the demonstrations: over every state (mean_, sd_), over the second half of
+    /// each trajectory (settled_mean_, settled_sd_: where the demonstrator brings a quantity and
+    /// holds it, once the start's transient is over), the centre each closeness feature uses and
+    /// the demonstration's range around that centre.
+    void measure(const std::vector<Eigen::MatrixXf>& trajectories) {
+        const auto d = static_cast<Eigen::Index>(spec_.obs_dim);
+        mean_.setZero(d);
+        sd_.setZero(d);
+        settled_mean_.setZero(d);
+        settled_sd_.setZero(d);
+        centre_.setZero(d);
+        range_.setOnes(d);
+        Eigen::Index all = 0, late = 0;
+        for (const auto& t : trajectories)
+            if (t.rows() == d) {
+                all += t.cols();
+                late += t.cols() - t.cols() / 2;
+            }
+        if (all == 0) return;
+        Eigen::MatrixXd every(d, all), settled(d, late);
+        Eigen::Index a = 0, b = 0;
+        for (const auto& t : trajectories) {
+            if (t.rows() != d) continue;
+            const Eigen::Index half = t.cols() / 2;
+            every.middleCols(a, t.cols()) = t.cast<double>();
+            settled.middleCols(b, t.cols() - half) = t.rightCols(t.cols() - half).cast<double>();
+            a += t.cols();
+            b += t.cols() - half;
+        }
+        auto moments = [](const Eigen::MatrixXd& m, Eigen::VectorXd& mean, Eigen::VectorXd& sd) {
+            mean = m.rowwise().mean();
+            sd = ((m.colwise() - mean).array().square().rowwise().mean()).sqrt().matrix();
+        };
+        moments(every, mean_, sd_);
+        states_ = every.cast<float>();
+        moments(settled, settled_mean_, settled_sd_);
+        for (Eigen::Index i = 0; i < d; ++i) {
+            centre_(i) = held_away(static_cast<int>(i)) ? settled_mean_(i) : 0.0;
+            const double reach = (every.row(i).array() - centre_(i)).abs().maxCoeff();
+            range_(i) = std::max({reach, 0.05 * (1.0 + std::abs(centre_(i))), 1e-3});
+            // Where the task declares a failure limit, the distance from the centre to the
+            // nearest limit is the field's natural unit (the demonstrator's range may be far smaller).
+            if (const obs_field* f = spec_.field_of(static_cast<int>(i))) {
+                double to_limit = std::numeric_limits<double>::infinity();
+                if (std::isfinite(f->fail_below)) to_limit = std::min(to_limit, centre_(i) - f->fail_below);
+                if (std::isfinite(f->fail_above)) to_limit = std::min(to_limit, f->fail_above - centre_(i));
+                if (std::isfinite(to_limit) && to_limit > range_(i)) range_(i) = to_limit;
+            }
+        }
+    }
+
+    /// Standard deviation of feature f over the demonstration states.
+    double demo_spread(const offline_feature& f) const {
+        const Eigen::Index t = states_.cols();
+        if (t == 0) return 0.0;
+        for (int i : f.index)
+            if (i < 0 || i >= states_.rows()) return 0.0;
+        double s = 0, sq = 0;
+        for (Eigen::Index c = 0; c < t; ++c) {
+            const double v = offline_value(f, states_.col(c).data());
+            s += v;
+            sq += v * v;
+        }
+        const double m = s / static_cast<double>(t);
+        return std::sqrt(std::max(0.0, sq / static_cast<double>(t) - m * m));
+    }
+    static std::string feedback_share(double v) {
+        char b[32];
+        std::snprintf(b, sizeof b, "%.1f%%", 100.0 * v);
+        return b;
+    }
+
+    /// The task declares a failure limit for the field of index i.
+    bool limited(int i) const {
+        const obs_field* f = spec_.field_of(i);
+        return f && (std::isfinite(f->fail_below) || std::isfinite(f->fail_above));
+    }
+
     /// The demonstration holds this index away from zero (|mean| > sd): e.g. a forward velocity.
     bool directional(int i) const { return std::abs(mean_(i)) > std::max(sd_(i), 1e-3); }
-    /// The demonstration keeps this index around zero.
-    bool near_zero(int i) const { return !directional(i); }
+    /// Once settled, the demonstration holds this index at a value away from zero (a parked
+    /// position, a held speed); otherwise it keeps it around zero.
+    /// (A settled offset below a tenth of the quantity's whole spread counts as zero.)
+    bool held_away(int i) const {
+        return std::abs(settled_mean_(i)) > std::max({settled_sd_(i), 0.1 * sd_(i), 1e-3});
+    }
 
-    /// Centre and scale of index i for f's form: closeness forms centre on the demo mean with a
-    /// scale of 2 sd (floored so a near-constant demo value still gives a usable slope); linear
-    /// features centre on 0 with a scale signed like the demo mean.
+    /// Centre and scale of index i for f's form. Closeness forms centre on where the
+    /// demonstration settles (zero for quantities it keeps around zero) and scale by the
+    /// demonstration's whole range around that centre, start transient included, so that the
+    /// states the demonstrator passes through map onto the feature's slope instead of its flat
+    /// tail (the prompt's tip: normalise each feature to a fixed range). Linear features centre
+    /// on 0 with a scale signed like the demo mean.
     void add_index(offline_feature& f, int i, float widen) const {
         f.index.push_back(i);
         if (f.kind == offline_feature::form::linear) {
@@ -343,20 +485,13 @@ private:
             f.scale.push_back(static_cast<float>((mean_(i) < 0 ? -1.0 : 1.0) * std::max(std::abs(mean_(i)), 1e-3)));
             return;
         }
-        if (f.kind == offline_feature::form::laplace) {
-            // |z| grows linearly: one demo sd is the natural unit.
-            const double s = std::max({sd_(i), 0.05 * (1.0 + std::abs(mean_(i))), 1e-3}) * widen;
-            f.center.push_back(near_zero(i) ? 0.0f : static_cast<float>(mean_(i)));
-            f.scale.push_back(static_cast<float>(s));
-            return;
-        }
-        const double s = std::max({2.0 * sd_(i), 0.05 * (1.0 + std::abs(mean_(i))), 1e-3}) * widen;
-        f.center.push_back(static_cast<float>(mean_(i)));
-        f.scale.push_back(static_cast<float>(s));
+        f.center.push_back(static_cast<float>(centre_(i)));
+        f.scale.push_back(static_cast<float>(range_(i) * widen));
     }
 
     task_spec spec_;
-    Eigen::VectorXd mean_, sd_;
+    Eigen::VectorXd mean_, sd_, settled_mean_, settled_sd_, centre_, range_;
+    Eigen::MatrixXf states_; ///< every demonstration state, obs_dim x T
 };
 
 } // namespace elemental::vlm
