@@ -76,7 +76,6 @@
 #include <array>
 #include <cmath>
 #include <limits>
-#include <sstream>
 #include <string>
 #include <string_view>
 
@@ -226,11 +225,6 @@ public:
     static constexpr int num_legs = 4;
 
     static task_spec make_spec(const config& c) {
-        const auto short_number = [](double v) {
-            std::ostringstream o;
-            o << v;
-            return o.str();
-        };
         task_spec s;
         s.name = "ant";
         s.description = c.target_x < 0 ? "to make the ant run backward as fast as possible"
@@ -243,7 +237,7 @@ public:
         const char* joints = "order hip_1, ankle_1, hip_2, ankle_2, hip_3, ankle_3, hip_4, ankle_4 "
                              "(legs at torso-frame (+x,+y), (-x,+y), (-x,-y), (+x,-y); x is forward)";
         s.layout = {
-            {"torso_height", 0, 1, "torso z (m); the episode fails below " + short_number(c.termination_height),
+            {"torso_height", 0, 1, "torso z (m); the episode fails below " + spec_number(c.termination_height),
              c.termination_height},
             {"torso_linear_velocity", 1, 4, "torso velocity in the torso frame (m/s), x forward, y left, z up"},
             {"torso_angular_velocity", 4, 7, "torso angular velocity in the torso frame (rad/s)"},

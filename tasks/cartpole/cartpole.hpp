@@ -24,7 +24,6 @@
 #include <elemental/util/rng.hpp>
 
 #include <cmath>
-#include <sstream>
 #include <string>
 #include <string_view>
 
@@ -82,11 +81,6 @@ public:
     using config = cartpole_config;
 
     static task_spec make_spec(const config& c) {
-        const auto short_number = [](double v) {
-            std::ostringstream o;
-            o << v;
-            return o.str();
-        };
         task_spec s;
         s.name = "cartpole";
         s.description = "to balance a pole on a cart so that the pole stays upright";
@@ -96,7 +90,7 @@ public:
         s.control_dt = c.control_dt;
         s.substeps = c.substeps;
         s.layout = {
-            {"cart_position", 0, 1, "cart position along the rail (m); the episode fails beyond +-" + short_number(c.reset_dist),
+            {"cart_position", 0, 1, "cart position along the rail (m); the episode fails beyond +-" + spec_number(c.reset_dist),
              -c.reset_dist, c.reset_dist},
             {"cart_velocity", 1, 2, "cart velocity (m/s)"},
             {"pole_angle", 2, 3, "pole angle from upright (rad); the episode fails beyond +-pi/2", -M_PI / 2, M_PI / 2},

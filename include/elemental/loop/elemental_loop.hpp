@@ -351,13 +351,12 @@ private:
         // demonstrations is matched. One floor for all features: Eq. 5 compares raw gaps across
         // features, so the floor is on that common scale (a nearly flat feature's tiny gap is not
         // blown up into a full-size step).
-        const Eigen::VectorXd demo_step_mean = demo_step_sum / std::max(demo_steps, 1.0);
+        const Eigen::VectorXd demo_means = demo_step_sum / std::max(demo_steps, 1.0);
         const Eigen::VectorXd demo_step_sd =
-            (demo_step_sq / std::max(demo_steps, 1.0) - demo_step_mean.cwiseProduct(demo_step_mean)).cwiseMax(0.0).cwiseSqrt();
+            (demo_step_sq / std::max(demo_steps, 1.0) - demo_means.cwiseProduct(demo_means)).cwiseMax(0.0).cwiseSqrt();
         const Eigen::VectorXd matched = Eigen::VectorXd::Constant(
             nf, cfg_.irl.match_tolerance * (nf > 0 ? demo_step_sd.mean() : 0.0) *
                     (cfg_.irl.counts == feature_count_mode::trajectory_sum ? demos_.mean_length() : 1.0));
-        const Eigen::VectorXd demo_means = demo_step_sum / std::max(demo_steps, 1.0);
 
         Eigen::VectorXd theta = uniform_weights(nf);
         Eigen::VectorXf theta_f = theta.cast<float>();

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,13 @@ struct obs_field {
     double fail_below = -std::numeric_limits<double>::infinity();
     double fail_above = std::numeric_limits<double>::infinity();
 };
+
+/// A number as a field's `meaning` states it ("3", "0.31"): the shortest default stream form.
+inline std::string spec_number(double v) {
+    std::ostringstream o;
+    o << v;
+    return o.str();
+}
 
 /// How the paper's "task success" is computed from steps (reference/isaacgym_tasks.md).
 enum class success_kind {
