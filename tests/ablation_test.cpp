@@ -10,7 +10,7 @@
 //    instead, random_visual sends the random policy's picture; the same flags change real PPO
 //    runs as in (1); and the offline engineer, which reads neither image nor text demo, gives
 //    the same replies and results for all demo inputs (why `elemental table` does not rerun them).
-#include <elemental/features/sha256.hpp>
+#include <elemental/util/sha256.hpp>
 #include <elemental/loop/elemental_loop.hpp>
 #include <elemental/loop/reflector.hpp>
 

@@ -4,7 +4,7 @@
 // Every test works inside a temporary XDG_CACHE_HOME that is removed at exit.
 #include <elemental/features/build.hpp>
 #include <elemental/features/compiler.hpp>
-#include <elemental/features/sha256.hpp>
+#include <elemental/util/sha256.hpp>
 #include <tasks/cartpole/features.hpp>
 
 #include <doctest/doctest.h>

@@ -15,5 +15,5 @@
 #include <elemental/features/raw_observation.hpp>
 #include <elemental/features/runtime_check.hpp>
 #include <elemental/features/sandbox.hpp>
-#include <elemental/features/sha256.hpp>
+#include <elemental/util/sha256.hpp>
 #include <elemental/features/source_scan.hpp>

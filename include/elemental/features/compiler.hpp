@@ -16,7 +16,7 @@
 #include <elemental/features/diagnostic.hpp>
 #include <elemental/features/process.hpp>
 #include <elemental/features/sandbox.hpp>
-#include <elemental/features/sha256.hpp>
+#include <elemental/util/sha256.hpp>
 #include <elemental/features/text.hpp>
 #include <elemental/util/atomic_file.hpp>
 #include <elemental/util/config.hpp>

@@ -1,8 +1,8 @@
 #pragma once
 /// \file
 /// Byte encodings the VLM layer needs: base64 for image data URIs and SHA-256 (OpenSSL's EVP,
-/// already a dependency of the core target) for content addresses.
-#include <openssl/evp.h>
+/// already a dependency of the core target, in util/sha256.hpp) for content addresses.
+#include <elemental/util/sha256.hpp>
 
 #include <cstdint>
 #include <string>
@@ -39,19 +39,7 @@ inline std::string base64_encode(std::string_view bytes) {
     return out;
 }
 
-/// SHA-256 of `bytes` as 64 lowercase hex digits.
-inline std::string sha256_hex(std::string_view bytes) {
-    unsigned char md[EVP_MAX_MD_SIZE];
-    unsigned int len = 0;
-    EVP_Digest(bytes.data(), bytes.size(), md, &len, EVP_sha256(), nullptr);
-    static constexpr char hex[] = "0123456789abcdef";
-    std::string out;
-    out.reserve(2 * len);
-    for (unsigned int i = 0; i < len; ++i) {
-        out += hex[md[i] >> 4];
-        out += hex[md[i] & 15];
-    }
-    return out;
-}
+/// SHA-256 as 64 lowercase hex digits (util/sha256.hpp).
+using elemental::sha256_hex;
 
 } // namespace elemental::vlm

@@ -1,6 +1,7 @@
 #pragma once
 /// \file
-/// SHA-256 through OpenSSL's EVP interface: the content address of the module cache.
+/// SHA-256 through OpenSSL's EVP interface: the content address of the module cache and of
+/// the VLM record (vlm/cache.hpp).
 #include <elemental/util/error.hpp>
 
 #include <openssl/evp.h>
