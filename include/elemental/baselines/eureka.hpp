@@ -277,55 +277,20 @@ private:
     }
 
     std::vector<std::string> replies_for(int it, const std::string& best_reply, const std::string& best_feedback) {
-        const std::string file = "iter_" + std::to_string(it) + "/replies.json";
-        if (dir_.exists(file)) {
-            auto v = dir_.read_json(file).at("replies").get<std::vector<std::string>>();
-            if (static_cast<int>(v.size()) >= cfg_.samples) return v;
-        }
-        std::vector<std::string> v;
-        if (it == 0 || best_reply.empty()) {
-            log("[eureka iteration " + std::to_string(it + 1) + "] drafting " + std::to_string(cfg_.samples) + " reward functions");
-            v = reflector_.draft(ctx_, cfg_.samples);
-        } else {
-            log("[eureka iteration " + std::to_string(it + 1) + "] reward reflection on the fittest sample");
-            v = reflector_.reflect(ctx_, reflection_context{best_reply, best_feedback, false}, cfg_.samples);
-        }
-        if (static_cast<int>(v.size()) < cfg_.samples)
-            throw vlm_error("elemental.vlm.too_few_replies",
-                            "asked for " + std::to_string(cfg_.samples) + " replies, got " + std::to_string(v.size()));
-        v.resize(static_cast<std::size_t>(cfg_.samples));
-        dir_.write_json(file, {{"replies", v}});
-        return v;
+        return detail::replies_for(dir_, reflector_, ctx_, it, cfg_.samples, best_reply, best_feedback, log_fn(),
+                                   "[eureka iteration " + std::to_string(it + 1) + "] drafting " +
+                                       std::to_string(cfg_.samples) + " reward functions",
+                                   "[eureka iteration " + std::to_string(it + 1) + "] reward reflection on the fittest sample");
     }
 
     std::optional<Reward> build_with_repairs(const std::string& cdir, std::string reply, json& attempts,
                                              std::string& final_reply, std::string& source) {
-        for (int a = 0; a <= cfg_.max_repairs; ++a) {
-            const std::string adir = cdir + "/attempt_" + std::to_string(a);
-            dir_.write(adir + "/reply.txt", reply);
-            auto b = build_(reply);
-            dir_.write(adir + "/source.cpp", b.source);
-            if (b.features) {
-                attempts.push_back({{"attempt", a}, {"usable", true}});
-                final_reply = reply;
-                source = b.source;
-                return std::move(b.features);
-            }
-            dir_.write(adir + "/diagnostic.txt", "[" + b.tag + "] " + b.diagnostic + "\n");
-            attempts.push_back({{"attempt", a}, {"usable", false}, {"tag", b.tag}, {"diagnostic", b.diagnostic}});
-            log("  attempt " + std::to_string(a + 1) + ": [" + b.tag + "] " + b.diagnostic.substr(0, 200));
-            if (a == cfg_.max_repairs) break;
-            const std::string next = cdir + "/attempt_" + std::to_string(a + 1) + "/reply.txt";
-            if (dir_.exists(next)) {
-                reply = dir_.read(next);
-                continue;
-            }
-            auto fixed = reflector_.reflect(ctx_, reflection_context{reply, repair_text(prompts_, b.diagnostic), true}, 1);
-            if (fixed.empty()) break;
-            reply = fixed[0];
-        }
-        final_reply = reply;
-        return std::nullopt;
+        return detail::build_with_repairs<Reward>(dir_, reflector_, ctx_, prompts_, build_, cfg_.max_repairs, cdir,
+                                                  std::move(reply), attempts, final_reply, source, log_fn());
+    }
+
+    detail::log_fn log_fn() {
+        return [this](const std::string& line) { log(line); };
     }
 
     json candidate(int it, int s, const std::string& reply) {

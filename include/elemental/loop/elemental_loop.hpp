@@ -127,6 +127,79 @@ inline Eigen::VectorXd from_json_vec(const json& j) {
 inline json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 inline double num_from(const json& j) { return j.is_number() ? j.get<double>() : std::numeric_limits<double>::quiet_NaN(); }
 
+namespace detail {
+
+/// Pieces ElementalLoop and the EUREKA baseline (baselines/eureka.hpp) share: where a model
+/// reply comes from and how a reply is built with repairs, both replayed from the run directory.
+using log_fn = std::function<void(const std::string&)>;
+
+/// The n replies of iteration `it`: from DIR/iter_<it>/replies.json when recorded, else drafted
+/// (first iteration, or nothing to reflect on) or reflected on `best_reply` with its feedback;
+/// recorded before they are returned. `what` names the lines of progress.
+template <class Reflector>
+std::vector<std::string> replies_for(const run_dir& dir, Reflector& reflector, const draft_context& ctx, int it,
+                                     int samples, const std::string& best_reply, const std::string& best_feedback,
+                                     const log_fn& log, const std::string& draft_line, const std::string& reflect_line) {
+    const std::string file = "iter_" + std::to_string(it) + "/replies.json";
+    if (dir.exists(file)) {
+        auto v = dir.read_json(file).at("replies").get<std::vector<std::string>>();
+        if (static_cast<int>(v.size()) >= samples) return v;
+    }
+    std::vector<std::string> v;
+    if (it == 0 || best_reply.empty()) {
+        log(draft_line);
+        v = reflector.draft(ctx, samples);
+    } else {
+        log(reflect_line);
+        v = reflector.reflect(ctx, reflection_context{best_reply, best_feedback, false}, samples);
+    }
+    if (static_cast<int>(v.size()) < samples)
+        throw vlm_error("elemental.vlm.too_few_replies",
+                        "asked for " + std::to_string(samples) + " replies, got " + std::to_string(v.size()));
+    v.resize(static_cast<std::size_t>(samples));
+    dir.write_json(file, {{"replies", v}});
+    return v;
+}
+
+/// Builds `reply` with `build`, re-prompting the reflector with the diagnostic up to
+/// `max_repairs` times; every attempt's reply, source and diagnostic is written under `cdir`
+/// and a recorded next attempt is read back instead of asked for again. Returns the built
+/// object (and its source, final reply) or nothing when every attempt failed.
+template <class T, class Reflector, class Build>
+std::optional<T> build_with_repairs(const run_dir& dir, Reflector& reflector, const draft_context& ctx,
+                                    const prompt_set& prompts, Build& build, int max_repairs, const std::string& cdir,
+                                    std::string reply, json& attempts, std::string& final_reply, std::string& source,
+                                    const log_fn& log) {
+    for (int a = 0; a <= max_repairs; ++a) {
+        const std::string adir = cdir + "/attempt_" + std::to_string(a);
+        dir.write(adir + "/reply.txt", reply);
+        auto b = build(reply);
+        dir.write(adir + "/source.cpp", b.source);
+        if (b.features) {
+            attempts.push_back({{"attempt", a}, {"usable", true}});
+            final_reply = reply;
+            source = b.source;
+            return std::move(b.features);
+        }
+        dir.write(adir + "/diagnostic.txt", "[" + b.tag + "] " + b.diagnostic + "\n");
+        attempts.push_back({{"attempt", a}, {"usable", false}, {"tag", b.tag}, {"diagnostic", b.diagnostic}});
+        log("  attempt " + std::to_string(a + 1) + ": [" + b.tag + "] " + b.diagnostic.substr(0, 200));
+        if (a == max_repairs) break;
+        const std::string next = cdir + "/attempt_" + std::to_string(a + 1) + "/reply.txt";
+        if (dir.exists(next)) {
+            reply = dir.read(next);
+            continue;
+        }
+        auto fixed = reflector.reflect(ctx, reflection_context{reply, repair_text(prompts, b.diagnostic), true}, 1);
+        if (fixed.empty()) break;
+        reply = fixed[0];
+    }
+    final_reply = reply;
+    return std::nullopt;
+}
+
+} // namespace detail
+
 template <class Env, class FeatureFn, class PolicyOptimizer, class Reflector>
 class elemental_loop {
     static_assert(check_environment<Env>());
@@ -224,55 +297,22 @@ private:
 
     /// The n replies of iteration `it`, from the run directory when recorded, else from the Reflector.
     std::vector<std::string> replies_for(int it, const std::string& best_reply, const std::string& best_feedback) {
-        const std::string file = "iter_" + std::to_string(it) + "/replies.json";
-        if (dir_.exists(file)) {
-            const auto j = dir_.read_json(file);
-            auto v = j.at("replies").get<std::vector<std::string>>();
-            if (static_cast<int>(v.size()) >= cfg_.samples) return v;
-        }
-        std::vector<std::string> v;
-        if (it == 0 || best_reply.empty()) {
-            log("[iteration " + std::to_string(it + 1) + "] drafting " + std::to_string(cfg_.samples) + " feature functions");
-            v = reflector_.draft(ctx_, cfg_.samples);
-        } else {
-            log("[iteration " + std::to_string(it + 1) + "] reflecting on the best candidate");
-            v = reflector_.reflect(ctx_, reflection_context{best_reply, best_feedback, false}, cfg_.samples);
-        }
-        if (static_cast<int>(v.size()) < cfg_.samples)
-            throw vlm_error("elemental.vlm.too_few_replies", "asked for " + std::to_string(cfg_.samples) +
-                                                                 " replies, got " + std::to_string(v.size()));
-        v.resize(static_cast<std::size_t>(cfg_.samples));
-        dir_.write_json(file, {{"replies", v}});
-        return v;
+        return detail::replies_for(dir_, reflector_, ctx_, it, cfg_.samples, best_reply, best_feedback, log_fn(),
+                                   "[iteration " + std::to_string(it + 1) + "] drafting " + std::to_string(cfg_.samples) +
+                                       " feature functions",
+                                   "[iteration " + std::to_string(it + 1) + "] reflecting on the best candidate");
     }
 
     /// Builds a reply, re-prompting with the diagnostic up to max_repairs times; records every attempt.
     std::optional<FeatureFn> build_with_repairs(const std::string& cdir, std::string reply, json& attempts,
                                                 std::string& final_reply) {
-        for (int a = 0; a <= cfg_.max_repairs; ++a) {
-            dir_.write(cdir + "/attempt_" + std::to_string(a) + "/reply.txt", reply);
-            auto b = build_(reply);
-            dir_.write(cdir + "/attempt_" + std::to_string(a) + "/source.cpp", b.source);
-            if (b.features) {
-                attempts.push_back({{"attempt", a}, {"usable", true}});
-                final_reply = reply;
-                return std::move(b.features);
-            }
-            dir_.write(cdir + "/attempt_" + std::to_string(a) + "/diagnostic.txt", "[" + b.tag + "] " + b.diagnostic + "\n");
-            attempts.push_back({{"attempt", a}, {"usable", false}, {"tag", b.tag}, {"diagnostic", b.diagnostic}});
-            log("  attempt " + std::to_string(a + 1) + ": [" + b.tag + "] " + b.diagnostic.substr(0, 200));
-            if (a == cfg_.max_repairs) break;
-            const std::string next_file = cdir + "/attempt_" + std::to_string(a + 1) + "/reply.txt";
-            if (dir_.exists(next_file)) {
-                reply = dir_.read(next_file);
-                continue;
-            }
-            auto fixed = reflector_.reflect(ctx_, reflection_context{reply, repair_text(reflector_prompts(), b.diagnostic), true}, 1);
-            if (fixed.empty()) break;
-            reply = fixed[0];
-        }
-        final_reply = reply;
-        return std::nullopt;
+        std::string source;
+        return detail::build_with_repairs<FeatureFn>(dir_, reflector_, ctx_, reflector_prompts(), build_, cfg_.max_repairs,
+                                                     cdir, std::move(reply), attempts, final_reply, source, log_fn());
+    }
+
+    detail::log_fn log_fn() {
+        return [this](const std::string& line) { log(line); };
     }
 
     const prompt_set& reflector_prompts() {
