@@ -218,40 +218,13 @@ public:
 
     /// Runs (or resumes) the baseline; returns the summary also written to summary.json.
     json run() {
-        json iterations = json::array();
-        std::string best_reply, best_feedback;
-        json best_overall;
-        for (int it = 0; it < cfg_.iterations; ++it) {
-            const std::string idir = "iter_" + std::to_string(it);
-            const auto replies = replies_for(it, best_reply, best_feedback);
-            json cands = json::array();
-            int usable = 0, usable_first = 0;
-            for (int s = 0; s < cfg_.samples; ++s) {
-                json res = candidate(it, s, replies[static_cast<std::size_t>(s)]);
-                if (res.value("usable", false)) ++usable;
-                if (res.value("usable_first_try", false)) ++usable_first;
-                cands.push_back(std::move(res));
-            }
-            int best = -1;
-            for (int s = 0; s < static_cast<int>(cands.size()); ++s)
-                if (cands[static_cast<std::size_t>(s)].value("usable", false) &&
-                    (best < 0 || fitter(cands[static_cast<std::size_t>(s)], cands[static_cast<std::size_t>(best)])))
-                    best = s;
-            json iter_summary = {{"iteration", it},
-                                 {"candidates", cands},
-                                 {"best_sample", best},
-                                 {"code_execution_rate", static_cast<double>(usable) / cfg_.samples},
-                                 {"code_execution_rate_first_try", static_cast<double>(usable_first) / cfg_.samples}};
-            if (best >= 0) {
-                const json& b = cands[static_cast<std::size_t>(best)];
-                // EUREKA reflects on the fittest sample of the current iteration.
-                best_reply = dir_.read(idir + "/sample_" + std::to_string(best) + "/reply.txt");
-                best_feedback = dir_.read(idir + "/sample_" + std::to_string(best) + "/feedback.txt");
-                if (best_overall.is_null() || fitter(b, best_overall)) best_overall = b;
-            }
-            iterations.push_back(iter_summary);
-            dir_.write_json(idir + "/summary.json", iter_summary);
-        }
+        // EUREKA reflects on the fittest sample of the current iteration.
+        json iterations, best_overall;
+        std::tie(iterations, best_overall) = detail::run_iterations(
+            dir_, cfg_.iterations, cfg_.samples,
+            [this](int it, const std::string& r, const std::string& f) { return replies_for(it, r, f); },
+            [this](int it, int s, const std::string& reply) { return candidate(it, s, reply); },
+            [](const json& a, const json& b) { return fitter(a, b); });
         json summary = {{"task", ctx_.spec ? ctx_.spec->name : std::string()},
                         {"method", "eureka"},
                         {"selection", "gt_success"},

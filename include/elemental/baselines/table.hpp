@@ -468,12 +468,18 @@ inline std::string alias_note() {
            "repeats ELEMENTAL's number. With a VLM backend the row is a separate run.";
 }
 
-/// Table 1: task success, one column per task (Ant: the original variant).
-inline detail::text_table table1(const table_data& d) {
+/// A table with one row per method and one column per task of `d`.
+inline detail::text_table per_task_table(const table_data& d, std::string title) {
     detail::text_table t;
-    t.title = "Table 1: task success";
+    t.title = std::move(title);
     t.header = {"Method"};
     for (const auto& task : d.tasks) t.header.push_back(detail::pretty_task(task));
+    return t;
+}
+
+/// Table 1: task success, one column per task (Ant: the original variant).
+inline detail::text_table table1(const table_data& d) {
+    detail::text_table t = per_task_table(d, "Table 1: task success");
     bool alias = false;
     for (const auto& id : d.rows) {
         const auto& r = find_row(id);
@@ -497,10 +503,7 @@ inline detail::text_table table1(const table_data& d) {
 /// Table 2: Pearson correlation of the learned (or written) reward with the ground truth on the
 /// final policy's states, for the rows that learn a reward.
 inline detail::text_table table2(const table_data& d) {
-    detail::text_table t;
-    t.title = "Table 2: reward correlation with the ground-truth reward";
-    t.header = {"Method"};
-    for (const auto& task : d.tasks) t.header.push_back(detail::pretty_task(task));
+    detail::text_table t = per_task_table(d, "Table 2: reward correlation with the ground-truth reward");
     bool alias = false;
     for (const auto& id : d.rows) {
         const auto& r = find_row(id);
@@ -600,10 +603,8 @@ inline detail::text_table execution_table(const table_data& d) {
 
 /// Wall time and environment steps per method (the paper's runtime comparison).
 inline detail::text_table cost_table(const table_data& d) {
-    detail::text_table t;
-    t.title = "Cost per run: wall minutes / million training environment steps (mean over seeds)";
-    t.header = {"Method"};
-    for (const auto& task : d.tasks) t.header.push_back(detail::pretty_task(task));
+    detail::text_table t =
+        per_task_table(d, "Cost per run: wall minutes / million training environment steps (mean over seeds)");
     for (const auto& id : d.rows) {
         std::vector<std::string> row = {row_label(d, find_row(id))};
         for (const auto& task : d.tasks) {

@@ -28,6 +28,8 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 namespace elemental {
@@ -198,6 +200,46 @@ std::optional<T> build_with_repairs(const run_dir& dir, Reflector& reflector, co
     return std::nullopt;
 }
 
+/// The protocol both loops run: per iteration, n replies (drafted, or reflected on the previous
+/// iteration's best and its feedback), one result per reply, the best usable one by `better`,
+/// the code execution rates; each iteration's summary is written to iter_<it>/summary.json.
+/// Returns the iterations and the best result over all of them (null when none was usable).
+template <class Replies, class Candidate, class Better>
+std::pair<json, json> run_iterations(const run_dir& dir, int iterations, int samples, Replies&& replies_for,
+                                     Candidate&& candidate, Better&& better) {
+    json out = json::array(), best_overall;
+    std::string best_reply, best_feedback;
+    for (int it = 0; it < iterations; ++it) {
+        const std::string idir = "iter_" + std::to_string(it);
+        const std::vector<std::string> replies = replies_for(it, best_reply, best_feedback);
+        json cands = json::array();
+        int usable = 0, usable_first = 0, best = -1;
+        for (int s = 0; s < samples; ++s) {
+            json res = candidate(it, s, replies[static_cast<std::size_t>(s)]);
+            if (res.value("usable", false)) {
+                ++usable;
+                if (best < 0 || better(res, cands[static_cast<std::size_t>(best)])) best = s;
+            }
+            if (res.value("usable_first_try", false)) ++usable_first;
+            cands.push_back(std::move(res));
+        }
+        json summary = {{"iteration", it},
+                        {"candidates", cands},
+                        {"best_sample", best},
+                        {"code_execution_rate", static_cast<double>(usable) / samples},
+                        {"code_execution_rate_first_try", static_cast<double>(usable_first) / samples}};
+        if (best >= 0) {
+            const json& b = cands[static_cast<std::size_t>(best)];
+            best_reply = dir.read(idir + "/sample_" + std::to_string(best) + "/reply.txt");
+            best_feedback = dir.read(idir + "/sample_" + std::to_string(best) + "/feedback.txt");
+            if (best_overall.is_null() || better(b, best_overall)) best_overall = b;
+        }
+        dir.write_json(idir + "/summary.json", summary);
+        out.push_back(std::move(summary));
+    }
+    return {std::move(out), std::move(best_overall)};
+}
+
 } // namespace detail
 
 template <class Env, class FeatureFn, class PolicyOptimizer, class Reflector>
@@ -236,40 +278,13 @@ public:
     /// Runs (or resumes) the whole protocol; returns the summary also written to summary.json.
     json run() {
         dir_.remove_stale_temporaries();
-        json iterations = json::array();
-        std::string best_reply, best_feedback;
-        json best_overall;
-        for (int it = 0; it < cfg_.iterations; ++it) {
-            const std::string idir = "iter_" + std::to_string(it);
-            const auto replies = replies_for(it, best_reply, best_feedback);
-            json cands = json::array();
-            int usable_first = 0, usable = 0;
-            for (int s = 0; s < cfg_.samples; ++s) {
-                json res = candidate(it, s, replies[static_cast<std::size_t>(s)]);
-                if (res.value("usable", false)) ++usable;
-                if (res.value("usable_first_try", false)) ++usable_first;
-                cands.push_back(std::move(res));
-            }
-            // Best of this iteration by the configured selection.
-            int best = -1;
-            for (int s = 0; s < static_cast<int>(cands.size()); ++s)
-                if (cands[static_cast<std::size_t>(s)].value("usable", false) &&
-                    (best < 0 || better(cands[static_cast<std::size_t>(s)], cands[static_cast<std::size_t>(best)])))
-                    best = s;
-            json iter_summary = {{"iteration", it},
-                                 {"candidates", cands},
-                                 {"best_sample", best},
-                                 {"code_execution_rate", static_cast<double>(usable) / cfg_.samples},
-                                 {"code_execution_rate_first_try", static_cast<double>(usable_first) / cfg_.samples}};
-            if (best >= 0) {
-                const json& b = cands[static_cast<std::size_t>(best)];
-                best_reply = dir_.read(idir + "/sample_" + std::to_string(best) + "/reply.txt");
-                best_feedback = dir_.read(idir + "/sample_" + std::to_string(best) + "/feedback.txt");
-                if (best_overall.is_null() || better(b, best_overall)) best_overall = b;
-            }
-            iterations.push_back(iter_summary);
-            dir_.write_json(idir + "/summary.json", iter_summary);
-        }
+        // Each iteration's best by the configured selection; the next iteration reflects on it.
+        json iterations, best_overall;
+        std::tie(iterations, best_overall) = detail::run_iterations(
+            dir_, cfg_.iterations, cfg_.samples,
+            [this](int it, const std::string& r, const std::string& f) { return replies_for(it, r, f); },
+            [this](int it, int s, const std::string& reply) { return candidate(it, s, reply); },
+            [this](const json& a, const json& b) { return better(a, b); });
         json summary = {{"task", ctx_.spec->name},
                         {"selection", cfg_.selection},
                         {"config", cfg_.to_json()},

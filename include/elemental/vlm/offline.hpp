@@ -273,7 +273,7 @@ public:
             const bool aggregate = family == 2 ? width > 3 : width > 4;
             if (aggregate) {
                 offline_feature f{field.name + "_closeness", offline_feature::form::aggregate, {}, {}, {}};
-                for (int i = field.begin; i < field.end; ++i) add_index(f, i, 1.0f);
+                for (int i = field.begin; i < field.end; ++i) add_index(f, i);
                 fs.push_back(std::move(f));
                 continue;
             }
@@ -282,11 +282,11 @@ public:
                 const std::string what = base + (held_away(i) ? "_closeness" : "_smallness");
                 if (family == 1) {
                     offline_feature g{what, offline_feature::form::gaussian, {}, {}, {}};
-                    add_index(g, i, 1.0f);
+                    add_index(g, i);
                     fs.push_back(std::move(g));
                     if (directional(i)) {
                         offline_feature l{base + "_along_demo", offline_feature::form::linear, {}, {}, {}};
-                        add_index(l, i, 1.0f);
+                        add_index(l, i);
                         fs.push_back(std::move(l));
                     }
                 } else if (family == 0) {
@@ -295,11 +295,11 @@ public:
                     // centre and falls off towards the limit (as rewards penalise angle^2).
                     offline_feature f{what, limited(i) ? offline_feature::form::gaussian : offline_feature::form::triangle,
                                       {}, {}, {}};
-                    add_index(f, i, 1.0f);
+                    add_index(f, i);
                     fs.push_back(std::move(f));
                 } else {
                     offline_feature f{what, offline_feature::form::cauchy, {}, {}, {}};
-                    add_index(f, i, 1.0f);
+                    add_index(f, i);
                     fs.push_back(std::move(f));
                 }
             }
@@ -318,17 +318,18 @@ public:
         // matter). A feature whose share is far below an even 1/n is "near zero"; the two
         // largest shares are always kept.
         const std::size_t n = previous.size();
-        std::vector<double> share(n, 0.0);
-        double share_sum = 0;
+        std::vector<double> moved(n, 0.0), share(n, 1.0 / static_cast<double>(n));
+        double moved_sum = 0;
         for (std::size_t j = 0; j < n; ++j) {
             const double w = fb.weight.count(previous[j].name) ? fb.weight.at(previous[j].name) : 0.0;
-            share[j] = std::abs(w) * demo_spread(previous[j]);
-            share_sum += share[j];
+            moved[j] = std::abs(w) * demo_spread(previous[j]);
+            moved_sum += moved[j];
         }
-        std::vector<double> ranked = share;
+        if (moved_sum > 0)
+            for (std::size_t j = 0; j < n; ++j) share[j] = moved[j] / moved_sum;
+        std::vector<double> ranked = moved;
         std::sort(ranked.rbegin(), ranked.rend());
         const double keep_floor = n >= 2 ? ranked[1] : 0.0;
-        for (auto& v : share) v = share_sum > 0 ? v / share_sum : 1.0 / static_cast<double>(n);
         std::vector<offline_feature> out;
         std::ostringstream why;
         why << "Offline feature engineer (deterministic, not a language model), reflection variant " << variant << ":\n";
@@ -337,8 +338,7 @@ public:
             const double w = fb.weight.count(f.name) ? fb.weight.at(f.name) : 0.0;
             const double d = fb.demo.count(f.name) ? fb.demo.at(f.name) : 0.0;
             const double p = fb.policy.count(f.name) ? fb.policy.at(f.name) : 0.0;
-            const bool tiny = share[j] < 0.2 / static_cast<double>(n) &&
-                              std::abs(w) * demo_spread(f) < keep_floor;
+            const bool tiny = share[j] < 0.2 / static_cast<double>(n) && moved[j] < keep_floor;
             const bool mismatch = std::abs(d - p) > 0.25 * (std::abs(d) + std::abs(p)) + 1e-6;
             if (tiny && n > 2) {
                 why << "- " << f.name << ": weight " << w << " moves " << feedback_share(share[j])
@@ -365,7 +365,7 @@ public:
                         << detail::form_name(g.kind) << ".\n";
                     if (g.index.size() == 1 && directional(g.index[0])) {
                         offline_feature l{f.name + "_linear", offline_feature::form::linear, {}, {}, {}};
-                        add_index(l, g.index[0], 1.0f);
+                        add_index(l, g.index[0]);
                         out.push_back(std::move(l));
                     }
                 }
@@ -478,7 +478,7 @@ private:
     /// states the demonstrator passes through map onto the feature's slope instead of its flat
     /// tail (the prompt's tip: normalise each feature to a fixed range). Linear features centre
     /// on 0 with a scale signed like the demo mean.
-    void add_index(offline_feature& f, int i, float widen) const {
+    void add_index(offline_feature& f, int i) const {
         f.index.push_back(i);
         if (f.kind == offline_feature::form::linear) {
             f.center.push_back(0.0f);
@@ -486,7 +486,7 @@ private:
             return;
         }
         f.center.push_back(static_cast<float>(centre_(i)));
-        f.scale.push_back(static_cast<float>(range_(i) * widen));
+        f.scale.push_back(static_cast<float>(range_(i)));
     }
 
     task_spec spec_;
