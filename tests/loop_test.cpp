@@ -35,6 +35,31 @@ TEST_CASE("an IRL step moves the policy's feature counts towards the demonstrati
     std::filesystem::remove_all(dir);
 }
 
+TEST_CASE("counts from the training rollouts: the IRL step uses them instead of evaluation rollouts and still moves") {
+    const auto dir = temp_dir("irl_train_counts");
+    loop_config cfg;
+    cfg.iterations = 1;
+    cfg.samples = 1;
+    cfg.train_envs = 4;
+    cfg.eval_envs = 4;
+    cfg.irl.iterations = 3;
+    cfg.counts_from_training = true;
+    auto loop = make_loop(dir, cfg);
+    loop.reflector().drafts = {"good"};
+    const json s = loop.run();
+    const json irl = read_json_file(dir / "iter_0/sample_0/irl.json");
+    const auto& h = irl["history"];
+    REQUIRE(h.size() == 3);
+    for (const auto& step : h) {
+        // No evaluation rollout was made: the step's success is the training rollouts'.
+        CHECK(step["success"] == step["train_final_success"]);
+        CHECK(step["policy_episode_length"].get<double>() > 0);
+    }
+    CHECK(from_json_vec(h[0]["theta"])(0) > from_json_vec(h[0]["theta"])(1));
+    CHECK(s["best"]["eval"]["episodes"].get<int>() == 4);  // the final evaluation still runs
+    std::filesystem::remove_all(dir);
+}
+
 TEST_CASE("a failed check is re-prompted with its diagnostic, and everything lands in the run directory") {
     const auto dir = temp_dir("repair");
     loop_config cfg;

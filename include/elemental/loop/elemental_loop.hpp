@@ -448,13 +448,21 @@ private:
             last_report = opt.train(*train_env, learned, train_budget{cfg_.policy_epochs});
             Eigen::MatrixXd pol_sums;
             std::vector<int> pol_len;
-            rollout_stats st = evaluate_policy(*eval_env, act, &phi, &theta);
+            double pol_episode_length = 0, pol_success = std::numeric_limits<double>::quiet_NaN();
             if (cfg_.counts_from_training && train_acc.num_completed() > 0) {
+                // The training rollouts' completed episodes stand in for the evaluation rollouts,
+                // which are skipped: that is what this option saves.
                 pol_sums = train_acc.sums(cfg_.eval_envs * 4);
                 pol_len = train_acc.last_lengths(cfg_.eval_envs * 4);
+                for (int l : pol_len) pol_episode_length += l;
+                pol_episode_length /= static_cast<double>(pol_len.size());
+                pol_success = last_report.final_success;
             } else {
-                pol_sums = st.feature_sums;
-                pol_len = st.lengths;
+                rollout_stats st = evaluate_policy(*eval_env, act, &phi, &theta);
+                pol_sums = std::move(st.feature_sums);
+                pol_len = std::move(st.lengths);
+                pol_episode_length = st.episode_length;
+                pol_success = st.success;
             }
             const Eigen::VectorXd pol_counts = feature_counts(pol_sums, pol_len, cfg_.irl.counts);
             const Eigen::VectorXd theta_before = theta;
@@ -472,8 +480,8 @@ private:
                                {"theta", to_json_vec(theta)},
                                {"demo_counts", to_json_vec(demo_counts)},
                                {"policy_counts", to_json_vec(pol_counts)},
-                               {"policy_episode_length", st.episode_length},
-                               {"success", num_or_null(st.success)},
+                               {"policy_episode_length", pol_episode_length},
+                               {"success", num_or_null(pol_success)},
                                {"train_final_success", num_or_null(last_report.final_success)},
                                {"train_final_episode_length", last_report.final_episode_length},
                                {"env_steps", last_report.env_steps},
@@ -481,7 +489,7 @@ private:
                                {"epoch_success", last_report.epoch_success},
                                {"epoch_reward", last_report.epoch_reward}});
             log("  IRL step " + std::to_string(m + 1) + "/" + std::to_string(cfg_.irl.iterations) + ": policy episode length " +
-                feedback_number(st.episode_length) + ", success " + feedback_number(st.success) +
+                feedback_number(pol_episode_length) + ", success " + feedback_number(pol_success) +
                 ", |grad|_1 " + feedback_number(grad.lpNorm<1>()));
             dir_.write_json(cdir + "/irl.json", {{"names", phi.names()}, {"match_floor", to_json_vec(matched)}, {"history", history}});
             if (last_report.diverged) break;
