@@ -7,11 +7,18 @@
 //                             the typical case inside a run (every candidate is new source)
 //   cache_hit                 jit_compiler::compile on a compiled source (key + stat) and the
 //                             dlopen/dlclose of the module: what a repeated candidate costs
-//   probe                     fork, rlimits, seccomp, dlopen, two passes over 1024 states, pipe
+//   probe                     fork, rlimits, seccomp, dlopen, 1024 states one at a time against
+//                             guard pages on either side, then as one batch, pipe
 //   eval_{module,host}_{4,30} per-state evaluation of a 4- and a 30-feature function over
-//                             batches of 4096 Cartpole-like states: through the loaded module
-//                             (feature_module::compute, including the non-finite guard) and the
-//                             same expressions written directly in the host
+//                             batches of 4096 Cartpole-like states: through the module loaded
+//                             into this process (feature_module::compute with
+//                             module_isolation::in_process, including the non-finite guard) and
+//                             the same expressions written directly in the host
+//   eval_isolated_{4,30}      the same through the default path, the sandboxed worker process
+//                             (one round trip over shared memory per batch; wall-clock time,
+//                             since the work happens in the worker)
+//   round_trip_512            one 4 x 512 batch through the worker: the block Cartpole's main job
+//                             evaluates per PPO step (512 training worlds)
 //
 // Compile and probe are subprocess work, so they are timed in wall-clock time (UseRealTime) and
 // repeated to report medians. Run with a private cache: XDG_CACHE_HOME is pointed at a temporary
@@ -120,10 +127,10 @@ task_spec cartpole_spec() {
     return s;
 }
 
-feature_module load(const std::string& source) {
+feature_module load(const std::string& source, module_isolation iso = module_isolation::in_process) {
     const auto cand = build_features(shared_jit(), "```cpp\n" + source + "```", cartpole_spec(), cartpole_like_states(256));
     if (!cand.ok()) throw std::runtime_error(cand.diag.str());
-    return *cand.module;
+    return feature_module(cand.module->path(), 4, cand.names, iso);
 }
 
 void compile_cold_empty_cache(benchmark::State& st) {
@@ -175,7 +182,7 @@ void cache_hit(benchmark::State& st) {
     for (auto _ : st) {
         const auto r = jit.compile(feature_contract(), src, 4);
         if (!r.cache_hit) st.SkipWithError("expected a cache hit");
-        const feature_module m(r.module_path, 4, names); // dlopen + descriptor check; dlclose at scope end
+        const feature_module m(r.module_path, 4, names, module_isolation::in_process); // dlopen + check; dlclose at scope end
         benchmark::DoNotOptimize(m.num_features());
     }
 }
@@ -192,22 +199,29 @@ void probe(benchmark::State& st) {
 
 constexpr Eigen::Index batch = 4096;
 
-template <int Which>
+template <int Which, module_isolation Iso = module_isolation::in_process, Eigen::Index Batch = batch>
 void eval_module(benchmark::State& st) {
-    feature_module m = load(Which == 30 ? module_source(exprs_30) : module_source(exprs_4));
-    const Eigen::MatrixXf obs = cartpole_like_states(batch);
+    feature_module m = load(Which == 30 ? module_source(exprs_30) : module_source(exprs_4), Iso);
+    const Eigen::MatrixXf obs = cartpole_like_states(Batch);
     Eigen::MatrixXf out;
     for (auto _ : st) {
         m.compute(obs, out);
         benchmark::DoNotOptimize(out.data());
         benchmark::ClobberMemory();
     }
-    st.SetItemsProcessed(st.iterations() * batch);
-    st.counters["ns_per_state"] = benchmark::Counter(static_cast<double>(st.iterations() * batch),
+    st.SetItemsProcessed(st.iterations() * Batch);
+    st.counters["ns_per_state"] = benchmark::Counter(static_cast<double>(st.iterations() * Batch),
                                                      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 
 /// The module without the host's non-finite guard: what the guard itself costs.
+template <int Which>
+void eval_isolated(benchmark::State& st) {
+    eval_module<Which, module_isolation::process>(st);
+}
+
+void round_trip_512(benchmark::State& st) { eval_module<4, module_isolation::process, 512>(st); }
+
 template <int Which>
 void eval_module_unguarded(benchmark::State& st) {
     const std::string src = Which == 30 ? module_source(exprs_30) : module_source(exprs_4);
@@ -268,5 +282,8 @@ BENCHMARK(eval_host_adaptor_4)->Unit(benchmark::kMicrosecond)->Repetitions(3);
 BENCHMARK_TEMPLATE(eval_module, 30)->Unit(benchmark::kMicrosecond)->Repetitions(3);
 BENCHMARK_TEMPLATE(eval_module_unguarded, 30)->Unit(benchmark::kMicrosecond)->Repetitions(3);
 BENCHMARK_TEMPLATE(eval_host, 30)->Unit(benchmark::kMicrosecond)->Repetitions(3);
+BENCHMARK_TEMPLATE(eval_isolated, 4)->UseRealTime()->Unit(benchmark::kMicrosecond)->Repetitions(3);
+BENCHMARK_TEMPLATE(eval_isolated, 30)->UseRealTime()->Unit(benchmark::kMicrosecond)->Repetitions(3);
+BENCHMARK(round_trip_512)->UseRealTime()->Unit(benchmark::kMicrosecond)->Repetitions(3);
 
 BENCHMARK_MAIN();

@@ -125,8 +125,8 @@ TEST_CASE("probe on real Cartpole states from random rollouts") {
 }
 
 TEST_CASE("crash: the signal's name, a hint and the observation it happened on") {
-    SUBCASE("SIGSEGV: reading far past obs_buf") {
-        const auto c = build(reply_with("f(\"a\") = obs_buf[1 << 28];"));
+    SUBCASE("SIGSEGV: reading far past obs_buf (beyond the probe's guard pages)") {
+        const auto c = build(reply_with("f(\"a\") = obs_buf[static_cast<long>(obs_buf[1] * 0.0f) + (1L << 40)];"));
         CHECK(c.diag.tag == "elemental.probe.crash");
         CHECK(has(c.diag.text, "SIGSEGV"));
         CHECK(has(c.diag.text, "obs_buf has 4 floats"));
@@ -375,7 +375,8 @@ TEST_CASE("nothing left behind: no child process, no build directory, nothing ou
     // Self-contained (ctest runs each case in its own process): a good build and a crash
     // first, then look at what is left.
     REQUIRE(build(reply_with("f(\"x\") = obs_buf[0];")).ok());
-    CHECK(build(reply_with("f(\"a\") = obs_buf[1 << 28];")).diag.tag == "elemental.probe.crash");
+    CHECK(build(reply_with("f(\"a\") = obs_buf[static_cast<long>(obs_buf[1] * 0.0f) + (1L << 40)];")).diag.tag ==
+          "elemental.probe.crash");
     CHECK(no_children_left());
     const fs::path root = fs::path(the_cache.dir) / "elemental";
     CHECK(fs::is_empty(root / "tmp"));

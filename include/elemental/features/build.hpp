@@ -25,6 +25,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <type_traits>
 
 namespace elemental {
 
@@ -61,7 +62,7 @@ module_candidate<Module> build_module(const jit_compiler& jit, const contract& c
         return out;
     }
     out.source = std::move(ex.source);
-    if (auto d = check_source(out.source, c); !d.ok()) {
+    if (auto d = check_source(out.source, c, obs_dim, act_dim); !d.ok()) {
         out.diag = d;
         return out;
     }
@@ -86,10 +87,19 @@ module_candidate<Module> build_module(const jit_compiler& jit, const contract& c
         out.sandbox_note = std::move(pr.sandbox_note);
         if (!pr.ok()) {
             out.diag = pr.diag;
+            if (const int calls = output_calls(out.source, c); out.diag.tag == "elemental.probe.no_features" && calls > 0)
+                out.diag.text = "the function stopped before defining any " + std::string(c.output_noun) +
+                                ": its code has " + std::to_string(calls) + " call" + (calls == 1 ? "" : "s") +
+                                " like f(\"name\") = value;, but it returned before reaching any of them. Undefined "
+                                "behaviour (a null-pointer read, an index out of range, a helper that does not return a "
+                                "value, an endless loop) lets the compiler remove the code after it; so does an early return.";
             return out;
         }
         try {
-            out.module.emplace(cr.module_path, obs_dim, out.names);
+            if constexpr (std::is_same_v<Module, reward_module>)
+                out.module.emplace(cr.module_path, obs_dim, act_dim, out.names, jit.options().isolation, jit.options().probe);
+            else
+                out.module.emplace(cr.module_path, obs_dim, out.names, jit.options().isolation, jit.options().probe);
         } catch (const error& e) {
             out.diag = make_diagnostic(e.tag(), e.what());
         }

@@ -43,7 +43,10 @@ struct jit_options {
     bool precompiled_header = true;     ///< precompile the API header into the cache
     std::string cache_dir;              ///< empty: $XDG_CACHE_HOME/elemental or ~/.cache/elemental
     double compile_timeout_seconds = 30; ///< the compiler is killed after this
-    sandbox_limits probe{};             ///< limits of the probe's child process
+    sandbox_limits probe{};             ///< limits of the probe's child process (and of the module's worker)
+    /// Where usable modules run: a sandboxed worker process (a crash on a state the probe never
+    /// saw fails only its candidate) or, by explicit choice, the host process itself.
+    module_isolation isolation = module_isolation::process;
     std::string api_header;             ///< empty: the feature_api.hpp next to this header
 
     static jit_options from_json(const json& j) {
@@ -58,6 +61,8 @@ struct jit_options {
         o.probe.wall_seconds = r.number("probe_wall_seconds", o.probe.wall_seconds, 0.1, 3600.0);
         o.probe.memory_mb = r.number<std::size_t>("probe_memory_mb", o.probe.memory_mb, 16, 1 << 20);
         o.probe.seccomp = r.boolean("probe_seccomp", o.probe.seccomp);
+        o.isolation = r.string("isolation", "process", {"process", "in_process"}) == "process" ? module_isolation::process
+                                                                                           : module_isolation::in_process;
         r.finish();
         return o;
     }

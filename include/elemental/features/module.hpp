@@ -2,17 +2,22 @@
 /// \file
 /// Host-side handles on a compiled module. `loaded_module` owns the `dlopen` handle (shared, so
 /// copies are cheap and the library is closed with the last one) and checks the descriptor;
+/// `isolated_module` (worker.hpp) runs the module in a sandboxed worker process instead;
 /// `feature_module` is the FeatureFn the loop uses (concepts.hpp): `num_features()`, `names()`,
 /// `compute(obs, out)` with out num_features x N, and the run-time non-finite guard;
 /// `reward_module` is the EUREKA baseline's model-written reward (row 0 the reward, then its
 /// terms). `dlerror()` text and status codes become exceptions with stable tags.
 ///
-/// A module should be loaded only after `probe_module` accepted it (build.hpp does both): the
-/// host runs its code unsandboxed. Calls on one object are not thread-safe (the guard counts).
+/// A module should be loaded only after `probe_module` accepted it (build.hpp does both). By
+/// default (`module_isolation::process`) its code then runs in a worker process, where a crash
+/// on a state the probe never saw raises `probe_error` (elemental.features.crash) in the host
+/// instead of ending it; `module_isolation::in_process` runs it in the host unsandboxed. Calls
+/// on one object are not thread-safe (the guard counts; the worker serves one batch at a time).
 #include <elemental/feature_api.hpp>
 #include <elemental/features/contract.hpp>
 #include <elemental/features/runtime_check.hpp>
 #include <elemental/features/text.hpp>
+#include <elemental/features/worker.hpp>
 #include <elemental/util/error.hpp>
 
 #include <Eigen/Core>
@@ -21,6 +26,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -82,15 +88,7 @@ public:
         const int32_t s = desc_->compute(obs.data(), act != nullptr ? act->data() : nullptr, obs.cols(), packed_.data(),
                                          num_outputs(), out.data(), &where, &slot, msg, sizeof msg);
         if (s == ELEMENTAL_STATUS_OK) return;
-        const std::string at = " on observation " + std::to_string(where) + " of the batch";
-        if (s == ELEMENTAL_STATUS_NAMES_CHANGED)
-            throw probe_error("elemental.features.names_changed",
-                              "the module's output #" + std::to_string(slot + 1) + " is no longer \"" +
-                                  (slot >= 0 && slot < num_outputs() ? names_[static_cast<std::size_t>(slot)] : std::string("?")) +
-                                  "\"" + at);
-        if (s == ELEMENTAL_STATUS_EXCEPTION)
-            throw probe_error("elemental.features.exception", "the module threw (" + std::string(msg) + ")" + at);
-        throw probe_error("elemental.features.status", "the module returned status " + std::to_string(s) + at);
+        detail::throw_module_status(s, slot, msg, names_, " on observation " + std::to_string(where) + " of the batch");
     }
 
 private:
@@ -101,21 +99,62 @@ private:
     std::string packed_;
 };
 
+namespace detail {
+
+/// A module run either in the host (`loaded_module`) or in its worker (`isolated_module`); copies
+/// share the one library handle or the one worker.
+class module_runner {
+public:
+    module_runner(const std::filesystem::path& so, const contract& c, int obs_dim, int act_dim, std::vector<std::string> names,
+                  module_isolation isolation, const sandbox_limits& limits)
+        : obs_dim_(obs_dim) {
+        if (isolation == module_isolation::process)
+            remote_ = std::make_shared<isolated_module>(so, c, obs_dim, act_dim, std::move(names), limits);
+        else
+            local_.emplace(so, c, obs_dim, std::move(names));
+    }
+    [[nodiscard]] int num_outputs() const noexcept { return remote_ ? remote_->num_outputs() : local_->num_outputs(); }
+    [[nodiscard]] const std::vector<std::string>& names() const noexcept { return remote_ ? remote_->names() : local_->names(); }
+    [[nodiscard]] const std::filesystem::path& path() const noexcept { return remote_ ? remote_->path() : local_->path(); }
+    [[nodiscard]] int obs_dim() const noexcept { return obs_dim_; }
+    [[nodiscard]] module_isolation isolation() const noexcept {
+        return remote_ ? module_isolation::process : module_isolation::in_process;
+    }
+    /// The worker's process id, 0 in process or after the module failed.
+    [[nodiscard]] pid_t worker_pid() const noexcept { return remote_ ? remote_->worker_pid() : 0; }
+    void run(const Eigen::MatrixXf& obs, const Eigen::MatrixXf* act, Eigen::MatrixXf& out) {
+        if (remote_) remote_->run(obs, act, out);
+        else local_->run(obs, act, out);
+    }
+
+private:
+    int obs_dim_;
+    std::optional<loaded_module> local_;
+    std::shared_ptr<isolated_module> remote_;
+};
+
+} // namespace detail
+
 /// A model-written feature function, loaded: the FeatureFn of ELEMENTAL's loop.
 class feature_module {
 public:
-    /// Loads the module at `so` with the names the probe reported.
-    feature_module(const std::filesystem::path& so, int obs_dim, std::vector<std::string> names)
-        : m_(so, feature_contract(), obs_dim, std::move(names)), guard_(m_.num_outputs()) {}
+    /// Loads the module at `so` with the names the probe reported, in a worker process (the
+    /// default) or in this one.
+    feature_module(const std::filesystem::path& so, int obs_dim, std::vector<std::string> names,
+                   module_isolation isolation = module_isolation::process, const sandbox_limits& limits = {})
+        : m_(so, feature_contract(), obs_dim, 0, std::move(names), isolation, limits), guard_(m_.num_outputs()) {}
 
     [[nodiscard]] int num_features() const noexcept { return m_.num_outputs(); }
     [[nodiscard]] const std::vector<std::string>& names() const noexcept { return m_.names(); }
-    [[nodiscard]] int obs_dim() const noexcept { return m_.descriptor().obs_dim; }
+    [[nodiscard]] int obs_dim() const noexcept { return m_.obs_dim(); }
     [[nodiscard]] const std::filesystem::path& path() const noexcept { return m_.path(); }
+    [[nodiscard]] module_isolation isolation() const noexcept { return m_.isolation(); }
+    [[nodiscard]] pid_t worker_pid() const noexcept { return m_.worker_pid(); }
 
     /// out = phi(obs): num_features x N. Non-finite values become 0 and are counted per feature;
-    /// a module that changes its names or throws on a batch raises probe_error
-    /// (elemental.features.*), which the loop treats as a failed candidate.
+    /// a module that changes its names, throws, crashes or hangs on a batch raises probe_error
+    /// (elemental.features.*; a crash names the signal and the observation), which the loop
+    /// treats as a failed candidate.
     void compute(const Eigen::MatrixXf& obs, Eigen::MatrixXf& out) {
         m_.run(obs, nullptr, out);
         guard_.apply(out);
@@ -127,15 +166,17 @@ public:
     void reset_non_finite_counts() { guard_.reset(); }
 
 private:
-    loaded_module m_;
+    detail::module_runner m_;
     non_finite_counter guard_;
 };
 
 /// A model-written reward (EUREKA baseline), loaded: row 0 is the reward, rows 1.. its terms.
 class reward_module {
 public:
-    reward_module(const std::filesystem::path& so, int obs_dim, std::vector<std::string> names)
-        : m_(so, reward_contract(), obs_dim, std::move(names)), guard_(m_.num_outputs()) {}
+    /// Loads the reward module at `so` for obs_dim x N observations and act_dim x N actions.
+    reward_module(const std::filesystem::path& so, int obs_dim, int act_dim, std::vector<std::string> names,
+                  module_isolation isolation = module_isolation::process, const sandbox_limits& limits = {})
+        : m_(so, reward_contract(), obs_dim, act_dim, std::move(names), isolation, limits), guard_(m_.num_outputs()) {}
 
     [[nodiscard]] int num_outputs() const noexcept { return m_.num_outputs(); }
     /// "reward", then the term names.
@@ -148,7 +189,7 @@ public:
     [[nodiscard]] const std::vector<std::int64_t>& non_finite_counts() const noexcept { return guard_.counts(); }
 
 private:
-    loaded_module m_;
+    detail::module_runner m_;
     non_finite_counter guard_;
 };
 

@@ -11,10 +11,11 @@
 /// |------------------------------------|---------------------------------------------------------|
 /// | elemental.probe.load               | dlopen failed, no descriptor, wrong ABI or obs size     |
 /// | elemental.probe.crash              | a signal (name given; the observation it was on)        |
+/// | elemental.probe.out_of_bounds      | a read past either end of obs_buf (the index, NUM_OBS)  |
 /// | elemental.probe.syscall            | a forbidden system call (SIGSYS) or a file write        |
 /// | elemental.probe.hang               | wall-clock timeout or CPU limit                          |
 /// | elemental.probe.exception          | the code threw (what() given)                            |
-/// | elemental.probe.no_features        | the function defined nothing                             |
+/// | elemental.probe.no_features        | the function returned before defining anything           |
 /// | elemental.probe.too_many_features  | more than max_features                                   |
 /// | elemental.probe.empty_name         | f("") used                                               |
 /// | elemental.probe.long_name          | a name longer than max_feature_name_length              |
@@ -23,9 +24,16 @@
 /// | elemental.probe.names_changed      | names or their number differ between observations       |
 /// | elemental.probe.non_finite         | NaN/inf (which feature, which observation, its values)  |
 /// | elemental.probe.nondeterministic   | two calls on the same observation disagree (state)      |
+///
+/// Reads outside the observation: in the per-observation pass each observation is copied twice,
+/// once against an inaccessible guard region after it and once against one before it
+/// (fault.hpp), so `obs_buf[k]` with k >= NUM_OBS or k < 0 faults, and the faulting address
+/// gives k back. Without this, a read past the end would silently see the next observation's
+/// numbers in every batch the loop evaluates.
 #include <elemental/feature_api.hpp>
 #include <elemental/features/contract.hpp>
 #include <elemental/features/diagnostic.hpp>
+#include <elemental/features/fault.hpp>
 #include <elemental/features/sandbox.hpp>
 #include <elemental/features/text.hpp>
 
@@ -34,11 +42,13 @@
 #include <dlfcn.h>
 #include <sys/mman.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
+#include <iterator>
 #include <new>
 #include <set>
 #include <sstream>
@@ -76,9 +86,30 @@ struct probe_wire {
     std::int64_t n_obs = 0;
 };
 
+/// Where the child is, so the parent can place a crash.
+enum class probe_stage : int {
+    loading = 0,
+    discover = 1,   ///< the first call (observation 0, against the upper guard): names recorded
+    after_end = 2,  ///< per observation, copied against the upper guard
+    before_start = 3, ///< per observation, copied against the lower guard
+    batch = 4,      ///< the whole batch again (the state check)
+};
+
 /// Progress shared with the child (MAP_SHARED), so a crash can be placed on an observation.
 struct probe_progress {
     std::atomic<std::int64_t> index{-1};
+    std::atomic<int> stage{0};
+    fault_record fault;
+    /// The outputs of the very first call, pre-filled with `unwritten`: after a crash in it,
+    /// the leading written slots are the outputs defined before the crash (`f("a") = e;`
+    /// evaluates e before it calls f, so a crash in e leaves slot "a" unwritten).
+    std::uint32_t first_call[max_features + 1] = {};
+    static constexpr std::uint32_t unwritten = 0x7fc0dea1u; // a quiet NaN with a payload
+    [[nodiscard]] int defined_before_crash(int first) const noexcept {
+        int k = first;
+        while (k < max_features + 1 && first_call[k] != unwritten) ++k;
+        return k - first;
+    }
 };
 
 inline std::string fmt_float(float x) {
@@ -103,7 +134,10 @@ inline std::string signal_hint(int sig, int obs_dim) {
         return " (invalid memory access: obs_buf has " + std::to_string(obs_dim) + " floats, obs_buf[0] .. obs_buf[" +
                std::to_string(obs_dim - 1) + "]; also check array indices and recursion depth)";
     case SIGFPE: return " (arithmetic trap: an integer division by zero or an integer overflow in a division)";
-    case SIGILL: return " (reached undefined behaviour, e.g. the end of a function that must return a value)";
+    case SIGILL:
+    case SIGTRAP:
+        return " (a trap the compiler put where the code has undefined behaviour: a read or write through a null pointer, "
+               "an index out of range, or a helper that ends without returning a value)";
     case SIGABRT: return " (aborted: an assertion, or an exception that escaped a noexcept function)";
     default: return "";
     }
@@ -128,6 +162,7 @@ inline probe_report probe_module(const std::filesystem::path& so, const contract
     void* shared = ::mmap(nullptr, sizeof(detail::probe_progress), PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
     if (shared == MAP_FAILED) throw io_error("elemental.io.mmap", "cannot map the probe's progress page");
     auto* progress = new (shared) detail::probe_progress;
+    std::fill(std::begin(progress->first_call), std::end(progress->first_call), detail::probe_progress::unwritten);
     struct unmap {
         void* p;
         ~unmap() { ::munmap(p, sizeof(detail::probe_progress)); }
@@ -135,6 +170,10 @@ inline probe_report probe_module(const std::filesystem::path& so, const contract
 
     const std::string path = so.string();
     const int expect_contract = static_cast<int>(c.kind);
+    // Mapped before the fork, so parent and child agree on its addresses.
+    const detail::guarded_window window(obs_dim);
+    float* const after = window.at_end();
+    float* const before = window.at_start();
     auto body = [&](sandbox_child& child) -> int {
         detail::probe_wire w;
         std::string names, message, note;
@@ -171,13 +210,30 @@ inline probe_report probe_module(const std::filesystem::path& so, const contract
             return send();
         }
         // Everything that needs the file system is done: seal the sandbox.
+        detail::catch_faults(&progress->fault);
         child.seal();
         note = child.seal_note;
         std::vector<char> nb(std::size_t{1} << 16);
         char msg[512] = {};
         const float* act = actions != nullptr ? actions->data() : nullptr;
-        progress->index.store(0);
-        w.status = d->discover(obs.data(), act, nb.data(), static_cast<std::int32_t>(nb.size()), &w.count, msg, sizeof msg);
+        auto place = [&](float* at, std::int64_t i, detail::probe_stage st) {
+            std::memcpy(at, obs.data() + i * obs_dim, static_cast<std::size_t>(obs_dim) * sizeof(float));
+            progress->index.store(i);
+            progress->stage.store(static_cast<int>(st));
+            return at;
+        };
+        // The first call writes into the shared slots under blank names (the names are checked
+        // only after the function returns), so a crash in it tells how far it got.
+        {
+            const std::string blanks(static_cast<std::size_t>(d->max_outputs), '\0');
+            std::int64_t ignored_where = -1;
+            std::int32_t ignored_slot = -1;
+            (void)d->compute(place(after, 0, detail::probe_stage::discover), act, 1, blanks.data(),
+                             std::min<std::int32_t>(d->max_outputs, max_features + 1), reinterpret_cast<float*>(progress->first_call),
+                             &ignored_where, &ignored_slot, msg, sizeof msg);
+        }
+        w.status = d->discover(place(after, 0, detail::probe_stage::discover), act, nb.data(), static_cast<std::int32_t>(nb.size()),
+                               &w.count, msg, sizeof msg);
         if (w.status != ELEMENTAL_STATUS_OK || w.count <= (c.kind == contract_kind::reward ? 1 : 0)) {
             w.stage = 4;
             message = msg;
@@ -194,11 +250,17 @@ inline probe_report probe_module(const std::filesystem::path& so, const contract
         w.num_outputs = w.count;
         w.n_obs = n;
         out.assign(static_cast<std::size_t>(w.count) * static_cast<std::size_t>(n), 0.0f);
-        // Pass 1 one observation at a time, so a crash names its observation.
+        // Pass 1 one observation at a time, so a crash names its observation; each observation
+        // twice, against the guard after it and against the one before it.
+        std::vector<float> twice(static_cast<std::size_t>(w.count));
         for (std::int64_t i = 0; i < n; ++i) {
-            progress->index.store(i);
-            w.status = d->compute(obs.data() + i * obs_dim, act != nullptr ? act + i * act_dim : nullptr, 1, names.data(),
-                                  w.count, out.data() + i * w.count, &w.where, &w.slot, msg, sizeof msg);
+            const float* a = act != nullptr ? act + i * act_dim : nullptr;
+            float* o = out.data() + i * w.count;
+            w.status = d->compute(place(after, i, detail::probe_stage::after_end), a, 1, names.data(), w.count, o, &w.where,
+                                  &w.slot, msg, sizeof msg);
+            if (w.status == ELEMENTAL_STATUS_OK)
+                w.status = d->compute(place(before, i, detail::probe_stage::before_start), a, 1, names.data(), w.count,
+                                      twice.data(), &w.where, &w.slot, msg, sizeof msg);
             if (w.status != ELEMENTAL_STATUS_OK) {
                 w.stage = 5;
                 w.where = i;
@@ -206,8 +268,18 @@ inline probe_report probe_module(const std::filesystem::path& so, const contract
                 out.clear();
                 return send();
             }
+            for (int k = 0; k < w.count; ++k)
+                if (std::memcmp(&o[k], &twice[static_cast<std::size_t>(k)], sizeof(float)) != 0 &&
+                    !(std::isnan(o[k]) && std::isnan(twice[static_cast<std::size_t>(k)]))) {
+                    w.stage = 6;
+                    w.where = i;
+                    w.slot = k;
+                    message = detail::fmt_float(o[k]) + " then " + detail::fmt_float(twice[static_cast<std::size_t>(k)]);
+                    return send();
+                }
         }
         progress->index.store(-2); // the batch pass: crashes here are not per observation
+        progress->stage.store(static_cast<int>(detail::probe_stage::batch));
         std::vector<float> again(out.size());
         w.status = d->compute(obs.data(), act, n, names.data(), w.count, again.data(), &w.where, &w.slot, msg, sizeof msg);
         if (w.status != ELEMENTAL_STATUS_OK) {
@@ -250,9 +322,40 @@ inline probe_report probe_module(const std::filesystem::path& so, const contract
                                                    "; a " + noun + " function only computes from its arguments.");
     if (sr.signal == SIGXFSZ)
         return fail("elemental.probe.syscall", "the function tried to write a file" + on_obs(at) + "; no I/O is allowed.");
-    if (sr.signal != 0)
-        return fail("elemental.probe.crash", "the function crashed with " + signal_name(sr.signal) +
-                                                 detail::signal_hint(sr.signal, obs_dim) + on_obs(at) + ".");
+    const auto stage = static_cast<detail::probe_stage>(progress->stage.load());
+    if ((sr.signal == SIGSEGV || sr.signal == SIGBUS) && progress->fault.signal.load(std::memory_order_acquire) == sr.signal &&
+        (stage == detail::probe_stage::discover || stage == detail::probe_stage::after_end ||
+         stage == detail::probe_stage::before_start)) {
+        const float* start = stage == detail::probe_stage::before_start ? before : after;
+        if (const auto k = window.index_of(progress->fault.address.load(), start); k.has_value()) {
+            const std::string last = std::to_string(obs_dim - 1);
+            return fail("elemental.probe.out_of_bounds",
+                        "the function read obs_buf[" + std::to_string(*k) + "]" + on_obs(at) + ", " +
+                            (*k < 0 ? "before the start" : "past the end") + " of the observation: obs_buf has NUM_OBS = " +
+                            std::to_string(obs_dim) + " floats, obs_buf[0] .. obs_buf[" + last +
+                            "]. Out of range it reads another observation's numbers; keep every index (also one computed "
+                            "from a value of the observation) within 0 .. " +
+                            last + ".");
+        }
+    }
+    if (sr.signal != 0) {
+        // A crash on the very first call: nothing was returned yet, and the usual cause is code
+        // the compiler replaced by a trap because it has undefined behaviour.
+        const bool first_call = stage == detail::probe_stage::discover;
+        const int defined = first_call ? progress->defined_before_crash(c.kind == contract_kind::reward ? 1 : 0) : -1;
+        const bool null_read = progress->fault.null_page(sr.signal);
+        std::string text = defined == 0   ? "the function stopped before defining any " + noun + ": it crashed with "
+                           : defined > 0 ? "on its first call the function defined " + std::to_string(defined) + " " + noun +
+                                               (defined == 1 ? "" : "s") + ", then crashed with "
+                                         : "the function crashed with ";
+        text += signal_name(sr.signal);
+        text += null_read ? " (a read or write through a null pointer)" : detail::signal_hint(sr.signal, obs_dim);
+        text += on_obs(at);
+        if (defined == 0)
+            text += ". Undefined behaviour (a null-pointer read, an index out of range, a helper that does not return a "
+                    "value) lets the compiler stop the function there";
+        return fail("elemental.probe.crash", text + ".");
+    }
 
     detail::probe_wire w;
     if (sr.data.size() < sizeof w)
@@ -317,7 +420,11 @@ inline probe_report probe_module(const std::filesystem::path& so, const contract
         }
         case ELEMENTAL_STATUS_OK:
             if (w.stage == 4)
-                return fail("elemental.probe.no_features", "the function defines no " + noun + "s; call f(\"name\") = value; for each.");
+                return fail("elemental.probe.no_features",
+                            "the function returned before defining any " + noun + " (it must call f(\"name\") = value; for each). "
+                            "If its code does call f, it stopped before reaching those calls: undefined behaviour (a null-pointer "
+                            "read, an index out of range, a helper that does not return a value, an endless loop) lets the "
+                            "compiler remove the code after it.");
             [[fallthrough]];
         default:
             return fail("elemental.probe.crash", "the module returned status " + std::to_string(w.status) + " " + message);
@@ -351,7 +458,8 @@ inline probe_report probe_module(const std::filesystem::path& so, const contract
     if (w.stage == 6)
         return fail("elemental.probe.nondeterministic",
                     noun + " " + name_at(w.slot) + " gave two different values (" + message + ") for the same observation " +
-                        std::to_string(w.where) + "; the function must not keep state between calls (no static or global variables).");
+                        std::to_string(w.where) + "; the function must not keep state between calls (no static or global variables) "
+                        "nor read outside obs_buf[0] .. obs_buf[" + std::to_string(obs_dim - 1) + "].");
     // Non-finite values: the first one, and how often per feature.
     for (Eigen::Index i = 0; i < rep.values.cols(); ++i)
         for (int k = 0; k < m; ++k)

@@ -43,6 +43,12 @@
 
 namespace elemental {
 
+/// Where the host evaluates model-written modules after the probe (config `jit.isolation`).
+enum class module_isolation {
+    process,   ///< in a sandboxed worker process (worker.hpp): a crash fails only its candidate; the default
+    in_process ///< dlopen'ed into the host: no round trip, but a crash on an unseen state ends the run
+};
+
 /// Resource limits of a sandboxed child.
 struct sandbox_limits {
     double cpu_seconds = 5.0;   ///< RLIMIT_CPU, rounded up to whole seconds
@@ -154,6 +160,42 @@ inline bool write_all(int fd, const void* data, std::size_t n) {
     return true;
 }
 
+/// The first steps of every sandboxed child (fork-safe calls only): its own process group,
+/// default signal actions, nothing blocked, stdin/stdout/stderr on /dev/null (no I/O allowed),
+/// then the limits: CPU seconds (when `cpu_limit`: a long-lived worker accumulates CPU over a
+/// whole run and is bounded per batch by wall-clock time instead), address space as the parent's
+/// `as_now` plus the budget, no file writes, no core file, no new processes.
+inline void enter_child(const sandbox_limits& limits, std::size_t as_now, bool cpu_limit) {
+    ::setpgid(0, 0);
+    for (int s = 1; s < NSIG; ++s)
+        if (s != SIGKILL && s != SIGSTOP) ::signal(s, SIG_DFL);
+    sigset_t none;
+    sigemptyset(&none);
+    ::sigprocmask(SIG_SETMASK, &none, nullptr);
+    const int devnull = ::open("/dev/null", O_RDWR);
+    if (devnull >= 0) {
+        ::dup2(devnull, 0);
+        ::dup2(devnull, 1);
+        ::dup2(devnull, 2);
+        if (devnull > 2) ::close(devnull);
+    }
+    rlimit lim{};
+    if (cpu_limit) {
+        const auto cpu = static_cast<rlim_t>(std::max(1.0, std::ceil(limits.cpu_seconds)));
+        lim = {cpu, cpu + 1};
+        ::setrlimit(RLIMIT_CPU, &lim);
+    }
+    if (limits.memory_mb > 0) {
+        const rlim_t as = static_cast<rlim_t>(as_now + limits.memory_mb * (std::size_t{1} << 20));
+        lim = {as, as};
+        ::setrlimit(RLIMIT_AS, &lim);
+    }
+    lim = {0, 0};
+    ::setrlimit(RLIMIT_FSIZE, &lim);
+    ::setrlimit(RLIMIT_CORE, &lim);
+    ::setrlimit(RLIMIT_NPROC, &lim);
+}
+
 } // namespace detail
 
 /// What the child body gets: the pipe to write results to, and a call that seals the sandbox
@@ -194,32 +236,7 @@ inline sandbox_result run_sandboxed(const std::function<int(sandbox_child&)>& bo
     if (pid == 0) {
         // ---- child: only fork-safe work, leave with _exit.
         ::close(fds[0]);
-        ::setpgid(0, 0);
-        for (int s = 1; s < NSIG; ++s)
-            if (s != SIGKILL && s != SIGSTOP) ::signal(s, SIG_DFL);
-        sigset_t none;
-        sigemptyset(&none);
-        ::sigprocmask(SIG_SETMASK, &none, nullptr);
-        // stdin from nowhere; stdout/stderr of the model go nowhere either (no I/O allowed).
-        const int devnull = ::open("/dev/null", O_RDWR);
-        if (devnull >= 0) {
-            ::dup2(devnull, 0);
-            ::dup2(devnull, 1);
-            ::dup2(devnull, 2);
-            if (devnull > 2) ::close(devnull);
-        }
-        const auto cpu = static_cast<rlim_t>(std::max(1.0, std::ceil(limits.cpu_seconds)));
-        rlimit lim{cpu, cpu + 1};
-        ::setrlimit(RLIMIT_CPU, &lim);
-        if (limits.memory_mb > 0) {
-            const rlim_t as = static_cast<rlim_t>(as_now + limits.memory_mb * (std::size_t{1} << 20));
-            lim = {as, as};
-            ::setrlimit(RLIMIT_AS, &lim);
-        }
-        lim = {0, 0};
-        ::setrlimit(RLIMIT_FSIZE, &lim);
-        ::setrlimit(RLIMIT_CORE, &lim);
-        ::setrlimit(RLIMIT_NPROC, &lim);
+        detail::enter_child(limits, as_now, true);
         int code = 0;
         try {
             sandbox_child c;

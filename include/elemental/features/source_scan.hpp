@@ -13,9 +13,12 @@
 #include <algorithm>
 #include <array>
 #include <cstddef>
+#include <cstdlib>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <unordered_set>
+#include <utility>
 #include <vector>
 
 namespace elemental {
@@ -219,7 +222,263 @@ inline std::unordered_set<std::string_view> identifiers(std::string_view code) {
     return out;
 }
 
+/// The value of a constant integer expression in blanked code: integer literals (decimal, hex,
+/// octal, binary, digit separators, u/l suffixes), unary + and -, + - * / % << >> and
+/// parentheses. Anything else (a name, a cast, a float) makes it not a constant: nullopt.
+/// Values are kept within +-2^62, so nothing here overflows.
+inline std::optional<long long> constant_index(std::string_view e) {
+    std::size_t i = 0;
+    struct parser {
+        std::string_view e;
+        std::size_t& i;
+        int depth = 0;
+        void ws() { i = skip_space(e, i); }
+        std::optional<long long> literal() {
+            ws();
+            if (i >= e.size() || !(e[i] >= '0' && e[i] <= '9')) return std::nullopt;
+            int base = 10;
+            if (e[i] == '0' && i + 1 < e.size() && (e[i + 1] == 'x' || e[i + 1] == 'X')) base = 16, i += 2;
+            else if (e[i] == '0' && i + 1 < e.size() && (e[i + 1] == 'b' || e[i + 1] == 'B')) base = 2, i += 2;
+            else if (e[i] == '0') base = 8;
+            long long v = 0;
+            bool any = base == 8; // "0" alone is a literal
+            for (; i < e.size(); ++i) {
+                const char c = e[i];
+                if (c == '\'') continue;
+                int d = -1;
+                if (c >= '0' && c <= '9') d = c - '0';
+                else if (base == 16 && c >= 'a' && c <= 'f') d = c - 'a' + 10;
+                else if (base == 16 && c >= 'A' && c <= 'F') d = c - 'A' + 10;
+                if (d < 0 || d >= base) break;
+                v = v * base + d;
+                any = true;
+                if (v >= (1LL << 62)) return std::nullopt;
+            }
+            while (i < e.size() && (e[i] == 'u' || e[i] == 'U' || e[i] == 'l' || e[i] == 'L')) ++i;
+            if (!any || (i < e.size() && (is_ident_char(e[i]) || e[i] == '.'))) return std::nullopt; // 1.5, 1e3, 2f
+            return v;
+        }
+        std::optional<long long> unary() {
+            ws();
+            if (i < e.size() && (e[i] == '-' || e[i] == '+')) {
+                const bool neg = e[i] == '-';
+                ++i;
+                if (i < e.size() && (e[i] == '-' || e[i] == '+')) return std::nullopt; // -- / ++
+                auto v = unary();
+                if (!v) return v;
+                return neg ? -*v : *v;
+            }
+            if (i < e.size() && e[i] == '(') {
+                if (++depth > 32) return std::nullopt;
+                ++i;
+                auto v = sum();
+                ws();
+                if (!v || i >= e.size() || e[i] != ')') return std::nullopt;
+                ++i;
+                --depth;
+                return v;
+            }
+            return literal();
+        }
+        std::optional<long long> product() {
+            auto v = unary();
+            for (;;) {
+                ws();
+                if (!v || i >= e.size() || (e[i] != '*' && e[i] != '/' && e[i] != '%')) return v;
+                const char op = e[i++];
+                auto r = unary();
+                if (!r) return r;
+                if (op == '*') {
+                    if (*r != 0 && (std::abs(*v) >= (1LL << 62) / std::abs(*r))) return std::nullopt;
+                    v = *v * *r;
+                } else {
+                    if (*r == 0) return std::nullopt;
+                    v = op == '/' ? *v / *r : *v % *r;
+                }
+            }
+        }
+        std::optional<long long> sum() {
+            auto v = product();
+            for (;;) {
+                ws();
+                if (!v || i >= e.size() || (e[i] != '+' && e[i] != '-')) return v;
+                const char op = e[i++];
+                auto r = product();
+                if (!r) return r;
+                v = op == '+' ? *v + *r : *v - *r;
+                if (*v <= -(1LL << 62) || *v >= (1LL << 62)) return std::nullopt;
+            }
+        }
+        std::optional<long long> shift() {
+            auto v = sum();
+            for (;;) {
+                ws();
+                if (!v || i + 1 >= e.size() || !((e[i] == '<' && e[i + 1] == '<') || (e[i] == '>' && e[i + 1] == '>'))) return v;
+                const bool left = e[i] == '<';
+                i += 2;
+                auto r = sum();
+                if (!r || *r < 0 || *r > 61) return std::nullopt;
+                if (left) {
+                    if (std::abs(*v) >= (1LL << (62 - *r))) return std::nullopt;
+                    v = *v * (1LL << *r);
+                } else {
+                    v = *v >> *r;
+                }
+            }
+        }
+    };
+    parser ps{e, i};
+    auto v = ps.shift();
+    i = skip_space(e, i);
+    if (!v || i != e.size()) return std::nullopt;
+    return v;
+}
+
+/// The names of the parameters of the definition of `name` in blanked code (empty strings for
+/// unnamed ones), or nothing when there is no definition.
+inline std::vector<std::string> parameter_names(std::string_view code, std::string_view name) {
+    std::vector<std::string> out;
+    const std::size_t p = find_definition(code, name);
+    if (p == std::string_view::npos) return out;
+    const std::size_t open = skip_space(code, p + name.size());
+    const std::size_t close = match_paren(code, open);
+    if (close == std::string_view::npos) return out;
+    int depth = 0;
+    std::size_t b = open + 1;
+    auto take = [&](std::size_t e) {
+        std::string_view prm = code.substr(b, e - b);
+        // Drop a trailing array declarator (`const float obs_buf[]`) and a default argument.
+        if (const auto eq = prm.find('='); eq != std::string_view::npos) prm = prm.substr(0, eq);
+        while (!prm.empty() && is_space(prm.back())) prm.remove_suffix(1);
+        if (!prm.empty() && prm.back() == ']') {
+            const auto lb = prm.rfind('[');
+            prm = lb == std::string_view::npos ? std::string_view() : prm.substr(0, lb);
+            while (!prm.empty() && is_space(prm.back())) prm.remove_suffix(1);
+        }
+        std::size_t s = prm.size();
+        while (s > 0 && is_ident_char(prm[s - 1])) --s;
+        const std::string_view id = prm.substr(s);
+        // A lone word is a type without a name (`float`), not a name.
+        const bool named = !id.empty() && is_ident_start(id[0]) && skip_space(prm, 0) < s;
+        out.emplace_back(named ? std::string(id) : std::string());
+    };
+    for (std::size_t k = open + 1; k + 1 < close; ++k) {
+        const char ch = code[k];
+        if (ch == '(' || ch == '<' || ch == '[' || ch == '{') ++depth;
+        else if (ch == ')' || ch == '>' || ch == ']' || ch == '}') --depth;
+        else if (ch == ',' && depth == 0) {
+            take(k);
+            b = k + 1;
+        }
+    }
+    take(close - 1);
+    return out;
+}
+
+/// The first read through `array` (a parameter name in blanked code) at a constant index
+/// outside [0, size): `array[K]`, `*(array + K)`, or a pointer `array + K` / `array - K` that
+/// lies outside the array (past its end + 1, or before its start). Returns the offset of the
+/// use and K, or npos.
+inline std::pair<std::size_t, long long> constant_out_of_bounds(std::string_view code, std::string_view array, long long size) {
+    if (array.empty()) return {std::string_view::npos, 0};
+    for (std::size_t p = code.find(array); p != std::string_view::npos; p = code.find(array, p + 1)) {
+        if (!word_at(code, p, array)) continue;
+        // a member (x.obs_buf, p->obs_buf) or a qualified name is another variable
+        std::size_t before = p;
+        while (before > 0 && is_space(code[before - 1])) --before;
+        if (before > 0 && (code[before - 1] == '.' || (before > 1 && code[before - 1] == '>' && code[before - 2] == '-') ||
+                           code[before - 1] == ':'))
+            continue;
+        const std::size_t q = skip_space(code, p + array.size());
+        if (q >= code.size()) break;
+        if (code[q] == '[') {
+            const std::size_t e = match_paren(code, q, '[', ']', 512);
+            if (e == std::string_view::npos) continue;
+            const auto k = constant_index(code.substr(q + 1, e - q - 2));
+            if (k && (*k < 0 || *k >= size)) return {p, *k};
+        } else if (code[q] == '+' || code[q] == '-') {
+            if (q + 1 < code.size() && (code[q + 1] == '+' || code[q + 1] == '-' || code[q + 1] == '=')) continue;
+            // The offset runs to the end of the enclosing operand: ) , ; ] or another + -.
+            std::size_t e = q + 1;
+            int depth = 0;
+            while (e < code.size() && e - q < 512) {
+                const char ch = code[e];
+                if (ch == '(' || ch == '[') ++depth;
+                else if (ch == ')' || ch == ']') {
+                    if (depth == 0) break;
+                    --depth;
+                } else if (depth == 0 && (ch == ',' || ch == ';' || ch == '+' || ch == '-' || ch == '<' || ch == '>' ||
+                                          ch == '?' || ch == ':' || ch == '=' || ch == '{' || ch == '}'))
+                    break;
+                ++e;
+            }
+            const auto off = constant_index(code.substr(q + 1, e - q - 1));
+            if (!off) continue;
+            const long long k = code[q] == '+' ? *off : -*off;
+            // Dereferenced right here: *(obs_buf + K) reads element K.
+            std::size_t open = before;
+            bool deref = false;
+            if (open > 0 && code[open - 1] == '(') {
+                std::size_t s = open - 1;
+                while (s > 0 && is_space(code[s - 1])) --s;
+                deref = s > 0 && code[s - 1] == '*' && e < code.size() && code[e] == ')';
+            }
+            if (deref ? (k < 0 || k >= size) : (k < 0 || k > size)) return {p, k};
+        }
+    }
+    return {std::string_view::npos, 0};
+}
+
 } // namespace detail
+
+/// Reads at constant indices outside the observation (or the action) in the model's function:
+/// `obs_buf[4]` on a task with NUM_OBS = 4 reads the next observation's numbers in a batch,
+/// which no probe of one observation at a time would show as an error. `obs_dim` /
+/// `act_dim` <= 0 skip the check.
+inline diagnostic check_constant_indices(std::string_view source, const contract& c, int obs_dim, int act_dim = 0) {
+    if (obs_dim <= 0 && act_dim <= 0) return {};
+    const auto sp = detail::splice_lines(source);
+    const std::string code = detail::blank_comments_and_literals(sp.text);
+    const auto params = detail::parameter_names(code, c.function_name);
+    struct array {
+        std::size_t param;
+        int size;
+        const char* what;
+        const char* count_name;
+    };
+    const array arrays[] = {{0, obs_dim, "observation", "NUM_OBS"}, {1, c.takes_action ? act_dim : 0, "action", "NUM_ACTIONS"}};
+    for (const auto& a : arrays) {
+        if (a.size <= 0 || a.param >= params.size() || params[a.param].empty()) continue;
+        const std::string& name = params[a.param];
+        const auto [at, k] = detail::constant_out_of_bounds(code, name, a.size);
+        if (at == std::string::npos) continue;
+        const int line = at < sp.line.size() ? sp.line[at] : 1;
+        const std::string range = name + " has " + a.count_name + " = " + std::to_string(a.size) + " floats, " + name + "[0] .. " +
+                                  name + "[" + std::to_string(a.size - 1) + "]";
+        return make_diagnostic("elemental.compile.out_of_bounds",
+                               "line " + std::to_string(line) + ": " + name + "[" + std::to_string(k) + "] reads " +
+                                   (k < 0 ? "before the start" : "past the end") + " of the " + a.what + ": " + range +
+                                   ". Out of range it reads another " + a.what +
+                                   "'s numbers (or crashes); use an index from the layout above.");
+    }
+    return {};
+}
+
+/// How many times the model's function calls its output object (`f("name") = ...`), counted in
+/// the text: a function whose text defines outputs but that returned none stopped early.
+inline int output_calls(std::string_view source, const contract& c) {
+    const std::string code = detail::blank_comments_and_literals(detail::splice_lines(source).text);
+    const auto params = detail::parameter_names(code, c.function_name);
+    if (params.empty() || params.back().empty()) return 0;
+    const std::string& f = params.back();
+    int n = 0;
+    for (std::size_t p = code.find(f); p != std::string::npos; p = code.find(f, p + 1)) {
+        if (!detail::word_at(code, p, f)) continue;
+        const std::size_t q = detail::skip_space(code, p + f.size());
+        n += q < code.size() && code[q] == '(';
+    }
+    return n;
+}
 
 /// The headers model code may include (DESIGN.md).
 inline const std::vector<std::string>& allowed_includes() {
@@ -231,8 +490,11 @@ inline const std::vector<std::string>& allowed_includes() {
 /// header; no preprocessor tricks (`#pragma`, `_Pragma`, token pasting, computed includes,
 /// `#include_next`, `#line`); no `asm`, `extern` declarations (libc by the back door),
 /// `__attribute__`/`[[gnu::...]]` (constructors run at load), compiler builtins, `thread_local`
-/// or module imports. Returns an empty diagnostic when the source passes.
-inline diagnostic check_source(std::string_view source, const contract& c = feature_contract()) {
+/// or module imports; with `obs_dim` (and, for the reward contract, `act_dim`) > 0, no read at a
+/// constant index outside the observation or the action (check_constant_indices). Returns an
+/// empty diagnostic when the source passes.
+inline diagnostic check_source(std::string_view source, const contract& c = feature_contract(), int obs_dim = 0,
+                               int act_dim = 0) {
     const auto sp = detail::splice_lines(source);
     const std::string code = detail::blank_comments_and_literals(sp.text);
     auto line_of = [&](std::size_t i) { return i < sp.line.size() ? sp.line[i] : (sp.line.empty() ? 1 : sp.line.back()); };
@@ -348,7 +610,7 @@ inline diagnostic check_source(std::string_view source, const contract& c = feat
             }
         i = e - 1;
     }
-    return {};
+    return check_constant_indices(source, c, obs_dim, act_dim);
 }
 
 } // namespace elemental
