@@ -57,10 +57,11 @@
 ///   bound of 2. Bullet's stock btMultiBodyJointMotor is a hard velocity constraint whose gains
 ///   have no physical units, so it cannot reproduce the reference's stiffness and damping either.
 ///   Instead each knee drive is one soft constraint row in the multibody solver
-///   (`ballbalance_detail::implicit_pd_drive`, a btMultiBodyJointMotor whose row is made soft), solved with the
-///   feet, limits and contacts: the torque kp (target - q_next) - kd qdot_next with
+///   (`implicit_pd_drive` in sim/bullet_world.hpp, a btMultiBodyJointMotor whose row is made
+///   soft), solved with the feet, limits and contacts: the torque kp (target - q_next) - kd qdot_next with
 ///   q_next = q + h qdot_next, i.e. the backward-Euler PD that PhysX's drive computes.
-/// - Joint limits: speculative limit rows on all six hinges (`ballbalance_detail::speculative_joint_limit`;
+/// - Joint limits: speculative limit rows on all six hinges (`speculative_joint_limit` in
+///   sim/bullet_world.hpp;
 ///   Bullet's own lets the passive hips, pushed through the loop, overshoot their +-45 deg by
 ///   0.2 rad). Knee targets are clamped to the knee limits, as the reference clamps them.
 /// - Tray sensors: IsaacGym's three force sensors sit on the tray above each hip and report the
@@ -91,8 +92,6 @@
 #include <elemental/util/rng.hpp>
 
 #include <BulletDynamics/Featherstone/btMultiBodyJointFeedback.h>
-#include <BulletDynamics/Featherstone/btMultiBodyJointLimitConstraint.h>
-#include <BulletDynamics/Featherstone/btMultiBodyJointMotor.h>
 #include <BulletDynamics/Featherstone/btMultiBodyPoint2Point.h>
 
 #include <algorithm>
@@ -105,116 +104,6 @@
 
 namespace elemental::tasks {
 
-/// BallBalance's own solver pieces (tasks/ant.hpp has its own `detail` in the same namespace).
-namespace ballbalance_detail {
-
-/// A PD position drive solved implicitly, as PhysX's: one soft row in Bullet's multibody
-/// solver. With K = kp dt + kd and v* = kp (target - q) / K, the backward-Euler PD torque
-/// kp (target - (q + dt qdot')) - kd qdot' equals K (v* - qdot'), a damper towards v* acting on
-/// the end-of-step velocity qdot'. A constraint row whose impulse obeys lambda = K dt (v* - J v')
-/// is a soft velocity constraint: the usual row with effective mass D = 1 / (J M^-1 J^T) replaced
-/// by D' = 1 / (1 / D + 1 / (K dt)) and constraint-force mixing cfm = D' / (K dt) (the solver's
-/// update subtracts lambda cfm). Alone, one Gauss-Seidel pass lands exactly on the implicit PD;
-/// coupled with other rows it converges to it. `max_torque` bounds |torque| (the reference sets no
-/// effort limit; the default is effectively unbounded).
-class implicit_pd_drive : public btMultiBodyJointMotor {
-public:
-    implicit_pd_drive(btMultiBody* body, int link, double kp, double kd, double max_torque)
-        : btMultiBodyJointMotor(body, link, 0.0, 1.0), kp_(kp), kd_(kd), max_torque_(max_torque) {}
-
-    void set_target(double q) noexcept { target_ = q; }
-    /// A disabled drive adds no row (the explicit-PD comparison applies torques instead).
-    void set_enabled(bool on) noexcept { enabled_ = on; }
-    [[nodiscard]] double target() const noexcept { return target_; }
-
-    void createConstraintRows(btMultiBodyConstraintArray& rows, btMultiBodyJacobianData& data,
-                              const btContactSolverInfo& info) override {
-        if (!enabled_) return;
-        if (m_numDofsFinalized != m_jacSizeBoth) finalizeMultiDof();
-        const btScalar dt = info.m_timeStep;
-        const btScalar K = kp_ * dt + kd_;
-        const btScalar q = m_bodyA->getJointPos(m_linkA);
-        const btScalar v_star = kp_ * (target_ - q) / K;
-        const btVector3 zero(0, 0, 0);
-        const btScalar max_impulse = max_torque_ * dt;
-        btMultiBodySolverConstraint& c = rows.expandNonInitializing();
-        fillMultiBodyConstraint(c, data, jacobianA(0), jacobianB(0), zero, zero, zero, zero, 0, info, -max_impulse,
-                                max_impulse, false, 1, false, v_star);
-        c.m_orgConstraint = this;
-        c.m_orgDofIndex = 0;
-        const btVector3 axis = quatRotate(m_bodyA->getLink(m_linkA).m_cachedWorldTransform.getRotation(),
-                                          m_bodyA->getLink(m_linkA).m_axes[0].m_topVec);
-        c.m_contactNormal1.setZero();
-        c.m_contactNormal2.setZero();
-        c.m_relpos1CrossNormal = axis;
-        c.m_relpos2CrossNormal = -axis;
-        // Make the row soft (see the class comment): D' and cfm from the hard row's D.
-        const btScalar D = c.m_jacDiagABInv;
-        if (D > 0) {
-            const btScalar soft = D / (1 + D / (K * dt));
-            c.m_rhs *= soft / D;
-            c.m_jacDiagABInv = soft;
-            c.m_cfm = soft / (K * dt);
-        }
-    }
-
-private:
-    double kp_, kd_, max_torque_;
-    double target_ = 0.0;
-    bool enabled_ = true;
-};
-
-/// A joint limit as two speculative unilateral rows (the rule tasks/ant's limits use): a row
-/// exists as soon as the joint could reach its limit within the step, lets the joint approach
-/// the limit no faster than closes the gap in one step (J v >= -gap / dt), and pushes a violation
-/// out with Baumgarte's erp in the same velocity solve. Bullet's own
-/// btMultiBodyJointLimitConstraint acts only once the joint is past the limit and, with split
-/// impulses on, drops the correction of violations deeper than 0.04 rad: here the passive hips,
-/// driven through the closed loop, then overshoot by 0.2 rad and the solver tears the feet from
-/// their anchors fighting back.
-class speculative_joint_limit : public btMultiBodyJointLimitConstraint {
-public:
-    using btMultiBodyJointLimitConstraint::btMultiBodyJointLimitConstraint;
-
-    void createConstraintRows(btMultiBodyConstraintArray& rows, btMultiBodyJacobianData& data,
-                              const btContactSolverInfo& info) override {
-        if (m_numDofsFinalized != m_jacSizeBoth) finalizeMultiDof();
-        const btScalar q = m_bodyA->getJointPos(m_linkA), qd = m_bodyA->getJointVel(m_linkA);
-        setPosition(0, q - m_lowerBound);
-        setPosition(1, m_upperBound - q);
-        const btVector3 zero(0, 0, 0);
-        const btVector3 axis = quatRotate(m_bodyA->getLink(m_linkA).m_cachedWorldTransform.getRotation(),
-                                          m_bodyA->getLink(m_linkA).m_axes[0].m_topVec);
-        for (int row = 0; row < 2; ++row) {
-            const btScalar gap = getPosition(row); // > 0: inside the range
-            // Far from the limit (more than twice the step's travel plus 0.1 rad): no row, and
-            // nothing for the warm start to carry into a later activation.
-            if (gap > 0 && 2 * std::abs(qd) * info.m_timeStep + btScalar(0.1) < gap) {
-                internalSetAppliedImpulse(row, 0);
-                continue;
-            }
-            btMultiBodySolverConstraint& c = rows.expandNonInitializing();
-            c.m_orgConstraint = this;
-            c.m_orgDofIndex = row;
-            c.m_multiBodyA = m_bodyA;
-            c.m_multiBodyB = m_bodyB;
-            const btScalar rel_vel = fillMultiBodyConstraint(c, data, jacobianA(row), jacobianB(row), zero, zero, zero,
-                                                             zero, 0, info, 0, m_maxAppliedImpulse);
-            const btScalar direction = row ? -1 : 1;
-            c.m_contactNormal1.setZero();
-            c.m_contactNormal2.setZero();
-            c.m_relpos1CrossNormal = direction * axis;
-            c.m_relpos2CrossNormal = -direction * axis;
-            btScalar velocity_error = -rel_vel, positional_error = 0;
-            if (gap > 0) velocity_error -= gap / info.m_timeStep;
-            else positional_error = -gap * info.m_erp / info.m_timeStep;
-            c.m_rhs = (positional_error + velocity_error) * c.m_jacDiagABInv;
-            c.m_rhsPenetration = 0;
-        }
-    }
-};
-
-} // namespace ballbalance_detail
 
 /// Every constant of the task, with the reference value (ball_balance.py, BallBalance.yaml) as default.
 struct ballbalance_config {
@@ -548,9 +437,9 @@ private:
         for (int i = 0; i < num_legs; ++i) body_->getLink(2 * i).m_jointFeedback = &feedback_[static_cast<std::size_t>(i)];
 
         for (int i = 0; i < num_legs; ++i) {
-            world_.add_constraint(std::make_unique<ballbalance_detail::speculative_joint_limit>(body_, 2 * i, hip_lower, hip_upper));
-            world_.add_constraint(std::make_unique<ballbalance_detail::speculative_joint_limit>(body_, 2 * i + 1, knee_lower, knee_upper));
-            auto drive = std::make_unique<ballbalance_detail::implicit_pd_drive>(body_, 2 * i + 1, cfg_.kp, cfg_.kd, cfg_.max_knee_torque);
+            world_.add_constraint(std::make_unique<speculative_joint_limit>(body_, 2 * i, hip_lower, hip_upper));
+            world_.add_constraint(std::make_unique<speculative_joint_limit>(body_, 2 * i + 1, knee_lower, knee_upper));
+            auto drive = std::make_unique<implicit_pd_drive>(body_, 2 * i + 1, cfg_.kp, cfg_.kd, cfg_.max_knee_torque);
             drive->set_enabled(!cfg_.explicit_pd);
             drives_[static_cast<std::size_t>(i)] = drive.get();
             world_.add_constraint(std::move(drive));
@@ -617,7 +506,7 @@ private:
     bullet_world world_;
     btMultiBody* body_ = nullptr;
     btMultiBody* ball_ = nullptr;
-    std::array<ballbalance_detail::implicit_pd_drive*, num_legs> drives_{};
+    std::array<implicit_pd_drive*, num_legs> drives_{};
     std::array<btMultiBodyJointFeedback, num_legs> feedback_{};
     std::array<sensor_reading, num_legs> sensor_{};
     bool blown_up_ = false;

@@ -10,8 +10,11 @@
 #include <BulletDynamics/Featherstone/btMultiBodyConstraint.h>
 #include <BulletDynamics/Featherstone/btMultiBodyConstraintSolver.h>
 #include <BulletDynamics/Featherstone/btMultiBodyDynamicsWorld.h>
+#include <BulletDynamics/Featherstone/btMultiBodyJointLimitConstraint.h>
+#include <BulletDynamics/Featherstone/btMultiBodyJointMotor.h>
 #include <BulletDynamics/Featherstone/btMultiBodyLinkCollider.h>
 
+#include <cmath>
 #include <memory>
 #include <vector>
 
@@ -137,6 +140,114 @@ private:
     btAlignedObjectArray<btMatrix3x3> scratch_m_;
     btAlignedObjectArray<btQuaternion> scratch_q_;
     btAlignedObjectArray<btVector3> scratch_w_;
+};
+
+/// A PD position drive solved implicitly, as PhysX's: one soft row in Bullet's multibody
+/// solver. With K = kp dt + kd and v* = kp (target - q) / K, the backward-Euler PD torque
+/// kp (target - (q + dt qdot')) - kd qdot' equals K (v* - qdot'), a damper towards v* acting on
+/// the end-of-step velocity qdot'. A constraint row whose impulse obeys lambda = K dt (v* - J v')
+/// is a soft velocity constraint: the usual row with effective mass D = 1 / (J M^-1 J^T) replaced
+/// by D' = 1 / (1 / D + 1 / (K dt)) and constraint-force mixing cfm = D' / (K dt) (the solver's
+/// update subtracts lambda cfm). Alone, one Gauss-Seidel pass lands exactly on the implicit PD;
+/// coupled with other rows it converges to it. `max_torque` bounds |torque| (the reference sets no
+/// effort limit; the default is effectively unbounded).
+/// Used by tasks whose reference drives joints with PhysX position drives (BallBalance, Quadcopter):
+/// at their gains an explicit PD torque is unstable at any step these tasks can afford.
+class implicit_pd_drive : public btMultiBodyJointMotor {
+public:
+    implicit_pd_drive(btMultiBody* body, int link, double kp, double kd, double max_torque)
+        : btMultiBodyJointMotor(body, link, 0.0, 1.0), kp_(kp), kd_(kd), max_torque_(max_torque) {}
+
+    void set_target(double q) noexcept { target_ = q; }
+    /// A disabled drive adds no row (the explicit-PD comparison applies torques instead).
+    void set_enabled(bool on) noexcept { enabled_ = on; }
+    [[nodiscard]] double target() const noexcept { return target_; }
+
+    void createConstraintRows(btMultiBodyConstraintArray& rows, btMultiBodyJacobianData& data,
+                              const btContactSolverInfo& info) override {
+        if (!enabled_) return;
+        if (m_numDofsFinalized != m_jacSizeBoth) finalizeMultiDof();
+        const btScalar dt = info.m_timeStep;
+        const btScalar K = kp_ * dt + kd_;
+        const btScalar q = m_bodyA->getJointPos(m_linkA);
+        const btScalar v_star = kp_ * (target_ - q) / K;
+        const btVector3 zero(0, 0, 0);
+        const btScalar max_impulse = max_torque_ * dt;
+        btMultiBodySolverConstraint& c = rows.expandNonInitializing();
+        fillMultiBodyConstraint(c, data, jacobianA(0), jacobianB(0), zero, zero, zero, zero, 0, info, -max_impulse,
+                                max_impulse, false, 1, false, v_star);
+        c.m_orgConstraint = this;
+        c.m_orgDofIndex = 0;
+        const btVector3 axis = quatRotate(m_bodyA->getLink(m_linkA).m_cachedWorldTransform.getRotation(),
+                                          m_bodyA->getLink(m_linkA).m_axes[0].m_topVec);
+        c.m_contactNormal1.setZero();
+        c.m_contactNormal2.setZero();
+        c.m_relpos1CrossNormal = axis;
+        c.m_relpos2CrossNormal = -axis;
+        // Make the row soft (see the class comment): D' and cfm from the hard row's D.
+        const btScalar D = c.m_jacDiagABInv;
+        if (D > 0) {
+            const btScalar soft = D / (1 + D / (K * dt));
+            c.m_rhs *= soft / D;
+            c.m_jacDiagABInv = soft;
+            c.m_cfm = soft / (K * dt);
+        }
+    }
+
+private:
+    double kp_, kd_, max_torque_;
+    double target_ = 0.0;
+    bool enabled_ = true;
+};
+
+/// A joint limit as two speculative unilateral rows (the rule of tasks/ant's own limits): a row
+/// exists as soon as the joint could reach its limit within the step, lets the joint approach
+/// the limit no faster than closes the gap in one step (J v >= -gap / dt), and pushes a violation
+/// out with Baumgarte's erp in the same velocity solve. Bullet's own
+/// btMultiBodyJointLimitConstraint acts only once the joint is past the limit and, with split
+/// impulses on, drops the correction of violations deeper than 0.04 rad: here the passive hips,
+/// driven through the closed loop, then overshoot by 0.2 rad and the solver tears the feet from
+/// their anchors fighting back.
+class speculative_joint_limit : public btMultiBodyJointLimitConstraint {
+public:
+    using btMultiBodyJointLimitConstraint::btMultiBodyJointLimitConstraint;
+
+    void createConstraintRows(btMultiBodyConstraintArray& rows, btMultiBodyJacobianData& data,
+                              const btContactSolverInfo& info) override {
+        if (m_numDofsFinalized != m_jacSizeBoth) finalizeMultiDof();
+        const btScalar q = m_bodyA->getJointPos(m_linkA), qd = m_bodyA->getJointVel(m_linkA);
+        setPosition(0, q - m_lowerBound);
+        setPosition(1, m_upperBound - q);
+        const btVector3 zero(0, 0, 0);
+        const btVector3 axis = quatRotate(m_bodyA->getLink(m_linkA).m_cachedWorldTransform.getRotation(),
+                                          m_bodyA->getLink(m_linkA).m_axes[0].m_topVec);
+        for (int row = 0; row < 2; ++row) {
+            const btScalar gap = getPosition(row); // > 0: inside the range
+            // Far from the limit (more than twice the step's travel plus 0.1 rad): no row, and
+            // nothing for the warm start to carry into a later activation.
+            if (gap > 0 && 2 * std::abs(qd) * info.m_timeStep + btScalar(0.1) < gap) {
+                internalSetAppliedImpulse(row, 0);
+                continue;
+            }
+            btMultiBodySolverConstraint& c = rows.expandNonInitializing();
+            c.m_orgConstraint = this;
+            c.m_orgDofIndex = row;
+            c.m_multiBodyA = m_bodyA;
+            c.m_multiBodyB = m_bodyB;
+            const btScalar rel_vel = fillMultiBodyConstraint(c, data, jacobianA(row), jacobianB(row), zero, zero, zero,
+                                                             zero, 0, info, 0, m_maxAppliedImpulse);
+            const btScalar direction = row ? -1 : 1;
+            c.m_contactNormal1.setZero();
+            c.m_contactNormal2.setZero();
+            c.m_relpos1CrossNormal = direction * axis;
+            c.m_relpos2CrossNormal = -direction * axis;
+            btScalar velocity_error = -rel_vel, positional_error = 0;
+            if (gap > 0) velocity_error -= gap / info.m_timeStep;
+            else positional_error = -gap * info.m_erp / info.m_timeStep;
+            c.m_rhs = (positional_error + velocity_error) * c.m_jacDiagABInv;
+            c.m_rhsPenetration = 0;
+        }
+    }
 };
 
 } // namespace elemental
