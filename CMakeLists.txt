@@ -33,9 +33,8 @@ target_include_directories(elemental INTERFACE
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/elemental-tasks>)
 target_link_libraries(elemental INTERFACE Eigen3::Eigen nlohmann_json::nlohmann_json
                       OpenSSL::Crypto Threads::Threads ${CMAKE_DL_LIBS})
-target_compile_definitions(elemental INTERFACE
-  $<BUILD_INTERFACE:ELEMENTAL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}">
-  $<INSTALL_INTERFACE:ELEMENTAL_SOURCE_DIR="${CMAKE_INSTALL_FULL_DATADIR}/elemental">)
+# The data (prompts, task configs) is found from the headers' own location (util/paths.hpp), so
+# nothing about the install prefix is compiled into a consumer.
 
 # Optional components, each a separate INTERFACE target so that a consumer who only uses the IRL
 # math does not link Bullet, OSMesa or curl.

@@ -1,4 +1,6 @@
 find_package(benchmark REQUIRED)
+# Benchmarks read their peer models (benchmarks/*_mujoco.xml) from the source tree.
+add_compile_definitions(ELEMENTAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 # One program per component: benchmarks/<component>_bench.cpp -> bench_<component>.
 add_executable(bench_env env_bench.cpp)

@@ -5,6 +5,18 @@ if(NOT TARGET PkgConfig::elemental_httplib)
   pkg_check_modules(elemental_httplib REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 endif()
 
+# The `elemental` command built with the test build's task list (tests/tasks/all.hpp: the project's
+# tasks plus tests/tasks/pendulum, added as README's "Add your own task" says).
+if(TARGET elemental_cli)
+  find_package(CLI11 REQUIRED)
+  add_executable(elemental_test_tasks ${CMAKE_SOURCE_DIR}/examples/elemental.cpp)
+  target_link_libraries(elemental_test_tasks PRIVATE elemental::elemental elemental::physics elemental::render
+                        elemental::vlm CLI11::CLI11)
+  target_compile_definitions(elemental_test_tasks PRIVATE "ELEMENTAL_TASK_LIST_HEADER=<tests/tasks/all.hpp>"
+                             "ELEMENTAL_TASK_LIST=elemental::tasks_with_tests::all")
+  elemental_own_target(elemental_test_tasks)
+endif()
+
 # One doctest main (compiled once), one test program per tests/<unit>_test.cpp: a new unit needs
 # no CMake edit, and a unit can be built alone (`cmake --build build --target test_<unit>`).
 add_library(elemental_test_main OBJECT main.cpp)
@@ -17,14 +29,19 @@ foreach(src ${ELEMENTAL_TEST_SOURCES})
   target_link_libraries(test_${unit} PRIVATE elemental::elemental elemental::physics elemental::render
                         elemental::vlm doctest::doctest)
   target_compile_definitions(test_${unit} PRIVATE
+    ELEMENTAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     ELEMENTAL_TEST_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}"
-    ELEMENTAL_CLI_PATH="$<$<TARGET_EXISTS:elemental_cli>:$<TARGET_FILE:elemental_cli>>")
+    ELEMENTAL_CLI_PATH="$<$<TARGET_EXISTS:elemental_cli>:$<TARGET_FILE:elemental_cli>>"
+    ELEMENTAL_TEST_TASKS_CLI_PATH="$<$<TARGET_EXISTS:elemental_test_tasks>:$<TARGET_FILE:elemental_test_tasks>>")
   elemental_own_target(test_${unit})
   if(unit MATCHES "^vlm_")
     target_link_libraries(test_${unit} PRIVATE PkgConfig::elemental_httplib)
   endif()
   if(TARGET elemental_cli)
     add_dependencies(test_${unit} elemental_cli)
+  endif()
+  if(unit STREQUAL "custom_task_cli")
+    add_dependencies(test_${unit} elemental_test_tasks)
   endif()
   doctest_discover_tests(test_${unit} TEST_PREFIX "${unit}: ")
 endforeach()
@@ -67,3 +84,14 @@ endif()
 if(TARGET elemental_cli AND TARGET fake_vlm_server)
   add_test(NAME e2e.openai_then_replay COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e_openai_replay.sh ${CMAKE_BINARY_DIR})
 endif()
+
+# Includes point down the layers (README, "Layout"); and the check itself fails on a header that
+# includes a component above its own (a scratch tree holding one such header).
+add_test(NAME layering.includes_point_down
+         COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/layering.cmake)
+set(bad_tree ${CMAKE_CURRENT_BINARY_DIR}/layering_bad)
+file(WRITE ${bad_tree}/include/elemental/util/reaches_up.hpp "#pragma once\n#include <elemental/loop/elemental_loop.hpp>\n")
+add_test(NAME layering.check_catches_an_upward_include
+         COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${bad_tree} -P ${CMAKE_CURRENT_SOURCE_DIR}/layering.cmake)
+set_tests_properties(layering.check_catches_an_upward_include PROPERTIES
+                     PASS_REGULAR_EXPRESSION "util/reaches_up.hpp \\(util, layer 0\\) includes <elemental/loop/elemental_loop.hpp>")

@@ -72,6 +72,8 @@ using toy::two_features;
 struct counting_reflector {
     int drafts = 0, feedback_reflections = 0, repairs = 0;
     std::vector<std::string> script{"bad", "good"};
+    prompt_set prompts_ = prompt_set::load();
+    const prompt_set& prompts() const { return prompts_; }
     std::vector<std::string> draft(const draft_context&, int n) {
         ++drafts;
         return {script.begin(), script.begin() + n};
@@ -108,11 +110,15 @@ json run_toy(const fs::path& dir, loop_config cfg, R reflector, R** out = nullpt
         }
         return b;
     };
-    elemental_loop<point_env, two_features, constant_action_search, R> loop(
-        cfg, [](int n, std::uint64_t) { return std::make_unique<point_env>(n); },
-        [](std::uint64_t) { return constant_action_search{}; }, builder, std::move(reflector), ctx, point_demo(), run_dir(dir));
-    loop.set_log(nullptr);
-    json s = loop.run();
+    using loop_t = elemental_loop<point_env, two_features, constant_action_search, R>;
+    typename loop_t::parts parts{.reflector = std::move(reflector),
+                                 .build = builder,
+                                 .make_env = [](int n, std::uint64_t) { return std::make_unique<point_env>(n); },
+                                 .make_optimizer = [](std::uint64_t) { return constant_action_search{}; }};
+    loop_callbacks quiet;
+    quiet.log = [](const std::string&) {};
+    loop_t loop(cfg, std::move(parts), task_inputs{ctx, point_demo()}, run_dir(dir), quiet);
+    json s = loop.run().to_json();
     if (out) **out = loop.reflector();
     return s;
 }

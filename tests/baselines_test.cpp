@@ -3,12 +3,12 @@
 // recording the reward contract needs, the offline reward engineer (compiled through the real
 // JIT path, fixed equal weights, EUREKA's tips applied mechanically) and the shared summary
 // shape. Seeds are fixed (printed where they matter).
-#include <elemental/baselines/bc.hpp>
-#include <elemental/baselines/eureka.hpp>
-#include <elemental/baselines/methods.hpp>
-#include <elemental/baselines/offline_reward.hpp>
+#include <elemental/rl/behaviour_cloning.hpp>
+#include <elemental/loop/eureka_loop.hpp>
+#include <elemental/run/methods.hpp>
+#include <elemental/vlm/offline/rewards.hpp>
 #include <elemental/features/build.hpp>
-#include <elemental/vlm/offline.hpp>
+#include <elemental/vlm/offline/features.hpp>
 
 #include "toy_problem.hpp"
 
@@ -91,6 +91,8 @@ struct scripted_reflector {
     std::vector<std::string> drafts{"bad", "minus", "plus"};
     int draft_calls = 0, reflect_calls = 0, repair_calls = 0;
     std::string last_best_reply, last_feedback;
+    prompt_set prompts_;
+    const prompt_set& prompts() const { return prompts_; }
     std::vector<std::string> draft(const draft_context&, int n) {
         ++draft_calls;
         return {drafts.begin(), drafts.begin() + n};
@@ -128,10 +130,15 @@ toy_eureka make_eureka(const fs::path& dir, eureka_config cfg) {
     p.reflection = "Along training ({num_checkpoints} points):\n{policy_feedback}\n";
     p.code_output = "Write the reward.";
     p.repair = "Fix: {diagnostic}";
-    toy_eureka loop(cfg, [](int n, std::uint64_t) { return std::make_unique<point_env>(n); },
-                    [](std::uint64_t) { return constant_action_search{}; }, builder, scripted_reflector{}, p, ctx, run_dir(dir));
-    loop.set_log(nullptr);
-    return loop;
+    scripted_reflector r;
+    r.prompts_ = p;
+    toy_eureka::parts parts{.reflector = std::move(r),
+                            .build = builder,
+                            .make_env = [](int n, std::uint64_t) { return std::make_unique<point_env>(n); },
+                            .make_optimizer = [](std::uint64_t) { return constant_action_search{}; }};
+    loop_callbacks quiet;
+    quiet.log = [](const std::string&) {};
+    return toy_eureka(cfg, std::move(parts), ctx, run_dir(dir), quiet);
 }
 
 task_spec four_dim_spec() {
@@ -227,7 +234,7 @@ TEST_CASE("EUREKA loop: fitness is ground-truth success, reflection gets the fit
     cfg.eval_envs = 2;
     cfg.checkpoints = 5;
     auto loop = make_eureka(dir, cfg);
-    const json s = loop.run();
+    const json s = loop.run().to_json();
     // Iteration 1: "bad" is repaired into "plus"; "minus" drives the points away from x > 0.5.
     CHECK(loop.reflector().draft_calls == 1);
     CHECK(loop.reflector().repair_calls == 1);
@@ -249,14 +256,16 @@ TEST_CASE("EUREKA loop: fitness is ground-truth success, reflection gets the fit
     // Iteration 2 only wrote "minus": the best overall stays iteration 1's.
     CHECK(s["best"]["iteration"].get<int>() == 0);
     CHECK(s["best"]["eval"]["reward_correlation"].get<double>() > 0.9);
-    CHECK(s["selection"] == "gt_success");
     CHECK(fs::exists(dir / "iter_0/sample_0/attempt_0/diagnostic.txt"));
     CHECK(fs::exists(dir / "iter_0/sample_2/training.json"));
-    CHECK(total_env_steps(s) == 6 * 100 * 2);
+    std::int64_t steps = 0;
+    for (const auto& it : s["iterations"])
+        for (const auto& c : it["candidates"]) steps += c.value("env_steps", std::int64_t{0});
+    CHECK(steps == 6 * 100 * 2);
 
     SUBCASE("a resumed run asks nothing and gives the same summary") {
         auto again = make_eureka(dir, cfg);
-        const json s2 = again.run();
+        const json s2 = again.run().to_json();
         CHECK(again.reflector().draft_calls + again.reflector().reflect_calls + again.reflector().repair_calls == 0);
         CHECK(s2 == s);
     }
@@ -332,18 +341,39 @@ TEST_CASE("offline reward reflection applies EUREKA's tips mechanically") {
     CHECK(prose.find("tip 1") != std::string::npos);
 }
 
-TEST_CASE("stamp_summary completes every method's summary to one shape") {
-    json s = {{"iterations", json::array({json{{"candidates", json::array({json{{"env_steps", 10}}, json{{"env_steps", 5}}})},
-                                               {"code_execution_rate", 0.5},
-                                               {"code_execution_rate_first_try", 0.25}}})}};
-    const json t = stamp_summary(s, "eureka", 7, 12.5);
-    CHECK(t["method"] == "eureka");
-    CHECK(t["seed"] == 7);
-    CHECK(t["wall_seconds"] == 12.5);
-    CHECK(t["env_steps"] == 15);
-    CHECK(t["vlm"]["backend"] == "none");
-    CHECK(code_execution_rates(t) == std::vector<double>{0.5});
-    CHECK(code_execution_rates(t, true) == std::vector<double>{0.25});
-    CHECK(stamp_summary(json{{"env_steps", 99}}, "random", 1, 1.0)["env_steps"] == 99);
+TEST_CASE("run_summary: one typed shape for every method, written and read back unchanged") {
+    run_summary s;
+    s.task = "cartpole";
+    s.method = "eureka";
+    s.seed = 7;
+    s.wall_seconds = 12.5;
+    iteration_result it;
+    candidate_result a, b;
+    a.dir = "iter_0/sample_0";
+    a.env_steps = 10;
+    a.usable = true;
+    a.eval = eval_result{};
+    a.eval->success = 3.0;
+    b.dir = "iter_0/sample_1";
+    b.env_steps = 5;
+    it.candidates = {a, b};
+    it.code_execution_rate = 0.5;
+    it.code_execution_rate_first_try = 0.25;
+    s.iterations = std::vector<iteration_result>{it};
+    s.best = a;
+    s.env_steps = s.candidate_env_steps();
+    CHECK(s.env_steps == 15);
+    const json j = s.to_json();
+    CHECK(j["vlm"]["backend"] == "none");
+    CHECK(j["best"]["eval"]["success"] == 3.0);
+    CHECK(j["best"]["eval"]["reward_correlation"].is_null());  // NaN is written as null
+    const run_summary back = run_summary::from_json(j);
+    CHECK(back.to_json() == j);
+    CHECK(back.code_execution_rates() == std::vector<double>{0.5});
+    CHECK(back.code_execution_rates(true) == std::vector<double>{0.25});
+    // A summary without a usable candidate keeps "best": null.
+    run_summary none;
+    CHECK(none.to_json()["best"].is_null());
+    CHECK_FALSE(run_summary::from_json(none.to_json()).best.has_value());
     CHECK_THROWS_WITH(check_method("dagger"), doctest::Contains("[elemental.config.choice] --method \"dagger\""));
 }

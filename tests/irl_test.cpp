@@ -1,3 +1,4 @@
+#include <elemental/eval/episode_features.hpp>
 #include <elemental/irl/maxent.hpp>
 
 #include <doctest/doctest.h>

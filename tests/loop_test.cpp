@@ -16,7 +16,7 @@ TEST_CASE("an IRL step moves the policy's feature counts towards the demonstrati
     cfg.irl.iterations = 3;
     auto loop = make_loop(dir, cfg);
     loop.reflector().drafts = {"good", "good"};
-    const json s = loop.run();
+    const json s = loop.run().to_json();
     const json irl = read_json_file(dir / "iter_0/sample_0/irl.json");
     const auto& h = irl["history"];
     REQUIRE(h.size() == 3);
@@ -46,7 +46,7 @@ TEST_CASE("counts from the training rollouts: the IRL step uses them instead of 
     cfg.counts_from_training = true;
     auto loop = make_loop(dir, cfg);
     loop.reflector().drafts = {"good"};
-    const json s = loop.run();
+    const json s = loop.run().to_json();
     const json irl = read_json_file(dir / "iter_0/sample_0/irl.json");
     const auto& h = irl["history"];
     REQUIRE(h.size() == 3);
@@ -69,7 +69,7 @@ TEST_CASE("a failed check is re-prompted with its diagnostic, and everything lan
     cfg.eval_envs = 2;
     cfg.irl.iterations = 2;
     auto loop = make_loop(dir, cfg);
-    const json s = loop.run();
+    const json s = loop.run().to_json();
     CHECK(loop.reflector().draft_calls == 1);
     CHECK(loop.reflector().reflect_calls == 1);  // iteration 2 reflects on iteration 1's best
     CHECK(loop.reflector().repair_calls == 1);   // sample 0 was "bad" once
@@ -86,7 +86,7 @@ TEST_CASE("a failed check is re-prompted with its diagnostic, and everything lan
 
     SUBCASE("a resumed run recomputes nothing and asks the reflector nothing") {
         auto again = make_loop(dir, cfg);
-        const json s2 = again.run();
+        const json s2 = again.run().to_json();
         CHECK(again.reflector().draft_calls == 0);
         CHECK(again.reflector().reflect_calls == 0);
         CHECK(again.reflector().repair_calls == 0);

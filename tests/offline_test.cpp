@@ -1,5 +1,5 @@
 #include <elemental/loop/feedback.hpp>
-#include <elemental/vlm/offline.hpp>
+#include <elemental/vlm/offline/features.hpp>
 
 #include <doctest/doctest.h>
 

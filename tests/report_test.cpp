@@ -16,6 +16,20 @@ using namespace elemental;
 using namespace elemental::toy;
 
 namespace {
+/// The toy loop's run, with its summary written by the library's one writer.
+void run_and_summarise(toy_loop& loop, const std::filesystem::path& dir) {
+    const protocol_result r = loop.run();
+    run_summary s;
+    s.task = "point";
+    s.method = "elemental";
+    s.success_name = "mean episode length";
+    s.selection = "demo_match";
+    s.iterations = r.iterations;
+    s.best = r.best;
+    s.env_steps = s.candidate_env_steps();
+    write_summary(run_dir(dir), s, "toy run");
+}
+
 std::string chromium() {
     for (const char* p : {"/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome"})
         if (std::filesystem::exists(p)) return p;
@@ -32,7 +46,7 @@ TEST_CASE("report: self-contained HTML with the run's parts") {
     cfg.eval_envs = 2;
     cfg.irl.iterations = 2;
     auto loop = make_loop(dir, cfg);
-    loop.run();
+    run_and_summarise(loop, dir);
     const std::string html = render_report(dir);
     CHECK(html.find("<svg") != std::string::npos);
     CHECK(html.find("Code execution rate") != std::string::npos);
@@ -57,7 +71,7 @@ TEST_CASE("report: renders in headless Chromium (screenshot not blank)") {
     cfg.eval_envs = 2;
     cfg.irl.iterations = 3;
     auto loop = make_loop(dir, cfg);
-    loop.run();
+    run_and_summarise(loop, dir);
     write_file_atomic(dir / "report.html", render_report(dir));
     const auto shot = dir / "shot.png";
     const std::string cmd = browser +

@@ -2,7 +2,8 @@
 // the rendered tables' honesty rules (backend labels, "= ELEMENTAL" instead of a meaningless
 // difference, failed and missing cells), and, end to end through the command, a tiny grid that
 // writes every file and skips its finished cells when run again.
-#include <elemental/baselines/table.hpp>
+#include <elemental/experiment/grid.hpp>
+#include <elemental/report/tables.hpp>
 
 #include <doctest/doctest.h>
 

@@ -116,6 +116,8 @@ struct scripted_reflector {
     std::vector<std::string> drafts{"bad", "good", "good"};
     int draft_calls = 0, reflect_calls = 0, repair_calls = 0;
     std::string last_repair_text;
+    prompt_set prompts_ = prompt_set::load();
+    const prompt_set& prompts() const { return prompts_; }
     std::vector<std::string> draft(const draft_context&, int n) {
         ++draft_calls;
         return {drafts.begin(), drafts.begin() + n};
@@ -157,11 +159,13 @@ inline toy_loop make_loop(const std::filesystem::path& dir, loop_config cfg) {
         }
         return b;
     };
-    toy_loop loop(cfg, [](int n, std::uint64_t) { return std::make_unique<point_env>(n); },
-                  [](std::uint64_t) { return constant_action_search{}; }, builder, scripted_reflector{}, ctx, point_demo(),
-                  run_dir(dir));
-    loop.set_log(nullptr);
-    return loop;
+    toy_loop::parts parts{.reflector = scripted_reflector{},
+                          .build = builder,
+                          .make_env = [](int n, std::uint64_t) { return std::make_unique<point_env>(n); },
+                          .make_optimizer = [](std::uint64_t) { return constant_action_search{}; }};
+    loop_callbacks quiet;
+    quiet.log = [](const std::string&) {};
+    return toy_loop(cfg, std::move(parts), task_inputs{ctx, point_demo()}, run_dir(dir), quiet);
 }
 
 inline std::filesystem::path temp_dir(const char* name) {

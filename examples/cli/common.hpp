@@ -2,9 +2,12 @@
 // Shared pieces of the `elemental` command: the task registry (runtime name -> compile-time
 // World type), locating a task's files, and loading its JSON config.
 #include <elemental/elemental.hpp>
+#include <elemental/run/config.hpp>
 #include <elemental/util/paths.hpp>
-#include <tasks/ant/ant.hpp>
-#include <tasks/cartpole/cartpole.hpp>
+#include <tasks/all.hpp>
+#ifdef ELEMENTAL_TASK_LIST_HEADER  // a build of the command with a list of its own (tests/tasks/all.hpp)
+#include ELEMENTAL_TASK_LIST_HEADER
+#endif
 
 #include <CLI/CLI.hpp>
 
@@ -18,38 +21,24 @@ namespace elemental::cli {
 
 namespace fs = std::filesystem;
 
+/// The tasks this build knows: tasks/all.hpp, or the list ELEMENTAL_TASK_LIST names.
+#ifdef ELEMENTAL_TASK_LIST
+using cli_tasks = ELEMENTAL_TASK_LIST;
+#else
+using cli_tasks = tasks::all;
+#endif
+
 /// Names of the tasks this build knows, in the order `elemental tasks` lists them.
-inline const std::vector<std::string>& task_names() {
-    static const std::vector<std::string> names = {"cartpole", "ant"};
-    return names;
-}
+inline std::vector<std::string> task_names() { return cli_tasks::names(); }
 
 /// Calls f(std::type_identity<World>{}) for the task called `name`.
 template <class F>
 decltype(auto) with_task(const std::string& name, F&& f) {
-    if (name == "cartpole") return f(std::type_identity<tasks::cartpole>{});
-    if (name == "ant") return f(std::type_identity<tasks::ant>{});
-    std::string known;
-    for (const auto& n : task_names()) known += (known.empty() ? "" : ", ") + n;
-    throw config_error("elemental.config.unknown_task", "unknown task \"" + name + "\" (known: " + known + ")");
+    return cli_tasks::visit(name, f);
 }
 
 inline fs::path task_dir(const std::string& task) { return data_root() / "tasks" / task; }
-
-/// The task's config: tasks/<task>/config.json, or the file given with --config.
-inline json load_task_config(const std::string& task, const std::string& override_path) {
-    if (override_path.empty()) {
-        // A task without a config file runs on its reference defaults.
-        const fs::path p = task_dir(task) / "config.json";
-        return fs::exists(p) ? read_json_file(p) : json::object();
-    }
-    return read_json_file(override_path);
-}
-
-inline const json& section(const json& j, const char* key) {
-    static const json null_json;
-    return j.contains(key) ? j.at(key) : null_json;
-}
+inline const json& section(const json& j, const char* key) { return config_section(j, key); }
 
 /// True when stderr is a terminal (progress lines redraw in place there).
 inline bool stderr_is_terminal() { return ::isatty(2) == 1; }

@@ -17,6 +17,8 @@
 
 namespace elemental {
 
+struct prompt_set; // loop/prompts.hpp: the prompt text a Reflector owns
+
 // ---------------------------------------------------------------------------------------------
 // Environment
 //
@@ -112,8 +114,9 @@ concept PolicyOptimizer = Environment<E> && TrainsOn<P, E> && Acts<P>;
 // Reflector
 //
 // Turns the task context (phase 1) or a feedback report on the best candidate so far (phase 3)
-// into n candidate replies, each expected to hold a feature-function source. The VLM reflector
-// wraps any backend; the no-reflection ablation re-drafts from the context alone.
+// into n candidate replies, each expected to hold a feature-function source. It owns its prompt
+// text (`prompts()`), with which the loops format Box 2 feedback and repair requests. The VLM
+// reflector wraps any backend; the no-reflection ablation re-drafts from the context alone.
 // ---------------------------------------------------------------------------------------------
 
 /// What the model is shown to draft features (paper, Appendix: initial user prompt).
@@ -142,7 +145,11 @@ concept Reflects = requires(R& r, const draft_context& c, const reflection_conte
     { r.reflect(c, f, n) } -> std::convertible_to<std::vector<std::string>>;
 };
 template <class R>
-concept Reflector = Drafts<R> && Reflects<R>;
+concept OwnsPrompts = requires(const R& r) {
+    { r.prompts() } -> std::same_as<const prompt_set&>;
+};
+template <class R>
+concept Reflector = Drafts<R> && Reflects<R> && OwnsPrompts<R>;
 
 // ---------------------------------------------------------------------------------------------
 // Entry checks: one static_assert per named piece, so the compiler's message says in a sentence
@@ -172,6 +179,7 @@ template <class R>
 constexpr bool check_reflector() {
     static_assert(Drafts<R>, "elemental: the Reflector needs draft(const draft_context&, int n) -> std::vector<std::string>");
     static_assert(Reflects<R>, "elemental: the Reflector needs reflect(const draft_context&, const reflection_context&, int n) -> std::vector<std::string>");
+    static_assert(OwnsPrompts<R>, "elemental: the Reflector needs prompts() const -> const prompt_set& (the prompt text it formats feedback and repairs with)");
     return true;
 }
 

@@ -9,5 +9,10 @@ int main() {
     Eigen::MatrixXf a = Eigen::MatrixXf::Zero(1, 4);
     env.step(a);
     std::cout << env.spec().name << " obs_dim=" << env.spec().obs_dim << "\n";
-    return 0;
+    // The installed package finds its own data (prompts, task configs) under its prefix.
+    const auto prompts = elemental::prompt_set::load();
+    std::cout << "data " << elemental::data_root().string() << " system prompt " << prompts.system.size() << " bytes\n";
+    std::cout << "cartpole config " << (std::filesystem::exists(elemental::data_root() / "tasks/cartpole/config.json") ? "found" : "missing")
+              << "\n";
+    return prompts.system.empty() ? 1 : 0;
 }

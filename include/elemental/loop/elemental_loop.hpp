@@ -13,12 +13,17 @@
 /// as it is made; a candidate whose result.json exists is never recomputed, and recorded replies
 /// are never asked for again, so `--resume` after a kill gives the same summary.
 #include <elemental/concepts.hpp>
+#include <elemental/eval/reward_probe.hpp>
 #include <elemental/eval/rollout.hpp>
+#include <elemental/irl/algorithm1.hpp>
 #include <elemental/irl/maxent.hpp>
 #include <elemental/loop/feedback.hpp>
-#include <elemental/loop/run_dir.hpp>
+#include <elemental/loop/protocol.hpp>
+#include <elemental/loop/results.hpp>
 #include <elemental/util/config.hpp>
+#include <elemental/util/config_fields.hpp>
 #include <elemental/util/rng.hpp>
+#include <elemental/util/run_dir.hpp>
 
 #include <Eigen/Core>
 
@@ -35,6 +40,8 @@
 namespace elemental {
 
 /// Settings of the loop (paper, hyperparameter table: 3 iterations, 3 samples, m 5, alpha 1).
+/// Its keys, ranges and command-line options are one table (`fields()`), which reads and writes
+/// the `loop` section and gives `elemental run` its options.
 struct loop_config {
     int iterations = 3;
     int samples = 3;
@@ -50,52 +57,58 @@ struct loop_config {
     bool reflection = true;               ///< false: the no-self-reflection ablation (see reflector.hpp)
     std::uint64_t seed = 42;
 
-    static loop_config from_json(const json& j) {
-        loop_config c;
-        config_reader r(j, "loop");
-        c.iterations = r.number("iterations", c.iterations, 1, 100);
-        c.samples = r.number("samples", c.samples, 1, 64);
-        c.max_repairs = r.number("max_repairs", c.max_repairs, 0, 10);
-        c.selection = r.string("selection", c.selection, {"demo_match", "gt_success"});
-        c.irl.iterations = r.number("irl_iterations", c.irl.iterations, 1, 1000);
-        c.irl.alpha = r.number("alpha", c.irl.alpha, 1e-6, 1e3);
-        c.irl.normalize_gradient = r.boolean("normalize_gradient", c.irl.normalize_gradient);
-        c.irl.normalize_weights = r.boolean("normalize_weights", c.irl.normalize_weights);
-        const auto counts = r.string("feature_counts", "trajectory_sum", {"trajectory_sum", "step_mean"});
-        c.irl.counts = counts == "step_mean" ? feature_count_mode::step_mean : feature_count_mode::trajectory_sum;
-        c.irl.noise_z = r.number("gradient_noise_z", c.irl.noise_z, 0.0, 100.0);
-        c.irl.match_tolerance = r.number("gradient_match_tolerance", c.irl.match_tolerance, 0.0, 100.0);
-        c.policy_epochs = r.number("policy_epochs", c.policy_epochs, 1, 100000);
-        c.counts_from_training = r.boolean("counts_from_training", c.counts_from_training);
-        c.train_envs = r.number("train_envs", c.train_envs, 1, 65536);
-        c.eval_envs = r.number("eval_envs", c.eval_envs, 1, 65536);
-        c.threads = r.number("threads", c.threads, 1, 256);
-        c.feedback_steps = r.number("feedback_steps", c.feedback_steps, 1, 100000);
-        c.reflection = r.boolean("reflection", c.reflection);
-        c.seed = r.number<std::uint64_t>("seed", c.seed, 0, ~0ull);
-        r.finish();
-        return c;
+    static const config_fields<loop_config>& fields() {
+        using C = loop_config;
+        static const config_fields<C> f{
+            number_field<C>("iterations", &C::iterations, 1, 100, "Reflection iterations (default 3)", "iterations"),
+            number_field<C>("samples", &C::samples, 1, 64, "Feature-function samples per iteration (default 3)", "samples"),
+            number_field<C>("max_repairs", &C::max_repairs, 0, 10, "Re-prompts with the diagnostic per sample (default 3)"),
+            string_field<C>("selection", &C::selection, {"demo_match", "gt_success"}, "demo_match (default) or gt_success",
+                            "selection"),
+            number_field_at<C, int>("irl_iterations", [](C& c) -> int& { return c.irl.iterations; }, 1, 1000,
+                                    "IRL iterations m per candidate (default 5)", "irl-iterations"),
+            number_field_at<C, double>("alpha", [](C& c) -> double& { return c.irl.alpha; }, 1e-6, 1e3, "IRL step size alpha"),
+            bool_field_at<C>("normalize_gradient", [](C& c) -> bool& { return c.irl.normalize_gradient; },
+                             "Ablation: no L1 normalisation of the IRL gradient (Eq. 5)", "no-grad-norm", true),
+            bool_field_at<C>("normalize_weights", [](C& c) -> bool& { return c.irl.normalize_weights; },
+                             "Ablation: no L1 normalisation of the weights (Eq. 6)", "no-weight-norm", true),
+            feature_counts_field(),
+            number_field_at<C, double>("gradient_noise_z", [](C& c) -> double& { return c.irl.noise_z; }, 0.0, 100.0,
+                                       "Noise floor: zero gradient components within z standard errors"),
+            number_field_at<C, double>("gradient_match_tolerance", [](C& c) -> double& { return c.irl.match_tolerance; }, 0.0,
+                                       100.0, "Noise floor: zero gaps below this share of the demonstrations' spread"),
+            number_field<C>("policy_epochs", &C::policy_epochs, 1, 100000, "PPO epochs k per IRL iteration (default: the task's)",
+                            "policy-epochs"),
+            bool_field<C>("counts_from_training", &C::counts_from_training,
+                          "Policy feature counts from the training rollouts instead of evaluation rollouts", "counts-from-training"),
+            number_field<C>("train_envs", &C::train_envs, 1, 65536, "Training worlds per candidate"),
+            number_field<C>("eval_envs", &C::eval_envs, 1, 65536, "Evaluation worlds per candidate"),
+            number_field<C>("threads", &C::threads, 1, 256, "Environment threads", "threads"),
+            number_field<C>("feedback_steps", &C::feedback_steps, 1, 100000, "Box 2: steps of training the policy means cover"),
+            bool_field<C>("reflection", &C::reflection, "Ablation: draft afresh instead of self-reflecting", "no-reflection", true),
+            number_field<C, std::uint64_t>("seed", &C::seed, 0, ~0ull, "Seed of the run"),
+        };
+        return f;
     }
-    [[nodiscard]] json to_json() const {
-        return {{"iterations", iterations}, {"samples", samples}, {"max_repairs", max_repairs},
-                {"selection", selection}, {"irl_iterations", irl.iterations}, {"alpha", irl.alpha},
-                {"normalize_gradient", irl.normalize_gradient}, {"normalize_weights", irl.normalize_weights},
-                {"feature_counts", irl.counts == feature_count_mode::step_mean ? "step_mean" : "trajectory_sum"},
-                {"gradient_noise_z", irl.noise_z}, {"gradient_match_tolerance", irl.match_tolerance},
-                {"policy_epochs", policy_epochs}, {"counts_from_training", counts_from_training},
-                {"train_envs", train_envs}, {"eval_envs", eval_envs}, {"threads", threads},
-                {"feedback_steps", feedback_steps}, {"reflection", reflection}, {"seed", seed}};
-    }
-};
+    static loop_config from_json(const json& j) { return fields().read(j, "loop"); }
+    [[nodiscard]] json to_json() const { return fields().write(*this); }
 
-/// The result of building one reply into features: usable features, or the diagnostic that
-/// goes back to the model.
-template <class F>
-struct feature_build {
-    std::optional<F> features;
-    std::string source;     ///< the extracted source (may be empty when extraction failed)
-    std::string tag;        ///< stable error tag of the diagnostic
-    std::string diagnostic; ///< short text for the re-prompt
+private:
+    static config_field<loop_config> feature_counts_field() {
+        config_field<loop_config> f;
+        f.key = "feature_counts";
+        f.help = "trajectory_sum (Eq. 4 as written) or step_mean";
+        f.read = [](config_reader& r, loop_config& c) {
+            const auto s = r.string("feature_counts", c.irl.counts == feature_count_mode::step_mean ? "step_mean" : "trajectory_sum",
+                                    {"trajectory_sum", "step_mean"});
+            c.irl.counts = s == "step_mean" ? feature_count_mode::step_mean : feature_count_mode::trajectory_sum;
+        };
+        f.write = [](const loop_config& c, json& j) {
+            j["feature_counts"] = c.irl.counts == feature_count_mode::step_mean ? "step_mean" : "trajectory_sum";
+        };
+        f.from_text = [](const std::string& t) { return json(t); };
+        return f;
+    }
 };
 
 /// Demonstration states: one obs_dim x T matrix per trajectory (the states the steps reached).
@@ -120,127 +133,22 @@ struct demo_states {
     }
 };
 
-inline json to_json_vec(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
-inline Eigen::VectorXd from_json_vec(const json& j) {
-    const auto v = j.get<std::vector<double>>();
-    return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
-}
-/// JSON cannot hold NaN: store it as null, read null back as NaN.
-inline json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
-inline double num_from(const json& j) { return j.is_number() ? j.get<double>() : std::numeric_limits<double>::quiet_NaN(); }
 
-namespace detail {
+/// What the loop learns from: the context the model drafts from and the demonstrations.
+struct task_inputs {
+    draft_context context;
+    demo_states demos;
+};
 
-/// Pieces ElementalLoop and the EUREKA baseline (baselines/eureka.hpp) share: where a model
-/// reply comes from and how a reply is built with repairs, both replayed from the run directory.
-using log_fn = std::function<void(const std::string&)>;
-
-/// The n replies of iteration `it`: from DIR/iter_<it>/replies.json when recorded, else drafted
-/// (first iteration, or nothing to reflect on) or reflected on `best_reply` with its feedback;
-/// recorded before they are returned. `what` names the lines of progress.
-template <class Reflector>
-std::vector<std::string> replies_for(const run_dir& dir, Reflector& reflector, const draft_context& ctx, int it,
-                                     int samples, const std::string& best_reply, const std::string& best_feedback,
-                                     const log_fn& log, const std::string& draft_line, const std::string& reflect_line) {
-    const std::string file = "iter_" + std::to_string(it) + "/replies.json";
-    if (dir.exists(file)) {
-        auto v = dir.read_json(file).at("replies").get<std::vector<std::string>>();
-        if (static_cast<int>(v.size()) >= samples) return v;
-    }
-    std::vector<std::string> v;
-    if (it == 0 || best_reply.empty()) {
-        log(draft_line);
-        v = reflector.draft(ctx, samples);
-    } else {
-        log(reflect_line);
-        v = reflector.reflect(ctx, reflection_context{best_reply, best_feedback, false}, samples);
-    }
-    if (static_cast<int>(v.size()) < samples)
-        throw vlm_error("elemental.vlm.too_few_replies",
-                        "asked for " + std::to_string(samples) + " replies, got " + std::to_string(v.size()));
-    v.resize(static_cast<std::size_t>(samples));
-    dir.write_json(file, {{"replies", v}});
-    return v;
-}
-
-/// Builds `reply` with `build`, re-prompting the reflector with the diagnostic up to
-/// `max_repairs` times; every attempt's reply, source and diagnostic is written under `cdir`
-/// and a recorded next attempt is read back instead of asked for again. Returns the built
-/// object (and its source, final reply) or nothing when every attempt failed.
-template <class T, class Reflector, class Build>
-std::optional<T> build_with_repairs(const run_dir& dir, Reflector& reflector, const draft_context& ctx,
-                                    const prompt_set& prompts, Build& build, int max_repairs, const std::string& cdir,
-                                    std::string reply, json& attempts, std::string& final_reply, std::string& source,
-                                    const log_fn& log) {
-    for (int a = 0; a <= max_repairs; ++a) {
-        const std::string adir = cdir + "/attempt_" + std::to_string(a);
-        dir.write(adir + "/reply.txt", reply);
-        auto b = build(reply);
-        dir.write(adir + "/source.cpp", b.source);
-        if (b.features) {
-            attempts.push_back({{"attempt", a}, {"usable", true}});
-            final_reply = reply;
-            source = b.source;
-            return std::move(b.features);
-        }
-        dir.write(adir + "/diagnostic.txt", "[" + b.tag + "] " + b.diagnostic + "\n");
-        attempts.push_back({{"attempt", a}, {"usable", false}, {"tag", b.tag}, {"diagnostic", b.diagnostic}});
-        log("  attempt " + std::to_string(a + 1) + ": [" + b.tag + "] " + b.diagnostic.substr(0, 200));
-        if (a == max_repairs) break;
-        const std::string next = cdir + "/attempt_" + std::to_string(a + 1) + "/reply.txt";
-        if (dir.exists(next)) {
-            reply = dir.read(next);
-            continue;
-        }
-        auto fixed = reflector.reflect(ctx, reflection_context{reply, repair_text(prompts, b.diagnostic), true}, 1);
-        if (fixed.empty()) break;
-        reply = fixed[0];
-    }
-    final_reply = reply;
-    return std::nullopt;
-}
-
-/// The protocol both loops run: per iteration, n replies (drafted, or reflected on the previous
-/// iteration's best and its feedback), one result per reply, the best usable one by `better`,
-/// the code execution rates; each iteration's summary is written to iter_<it>/summary.json.
-/// Returns the iterations and the best result over all of them (null when none was usable).
-template <class Replies, class Candidate, class Better>
-std::pair<json, json> run_iterations(const run_dir& dir, int iterations, int samples, Replies&& replies_for,
-                                     Candidate&& candidate, Better&& better) {
-    json out = json::array(), best_overall;
-    std::string best_reply, best_feedback;
-    for (int it = 0; it < iterations; ++it) {
-        const std::string idir = "iter_" + std::to_string(it);
-        const std::vector<std::string> replies = replies_for(it, best_reply, best_feedback);
-        json cands = json::array();
-        int usable = 0, usable_first = 0, best = -1;
-        for (int s = 0; s < samples; ++s) {
-            json res = candidate(it, s, replies[static_cast<std::size_t>(s)]);
-            if (res.value("usable", false)) {
-                ++usable;
-                if (best < 0 || better(res, cands[static_cast<std::size_t>(best)])) best = s;
-            }
-            if (res.value("usable_first_try", false)) ++usable_first;
-            cands.push_back(std::move(res));
-        }
-        json summary = {{"iteration", it},
-                        {"candidates", cands},
-                        {"best_sample", best},
-                        {"code_execution_rate", static_cast<double>(usable) / samples},
-                        {"code_execution_rate_first_try", static_cast<double>(usable_first) / samples}};
-        if (best >= 0) {
-            const json& b = cands[static_cast<std::size_t>(best)];
-            best_reply = dir.read(idir + "/sample_" + std::to_string(best) + "/reply.txt");
-            best_feedback = dir.read(idir + "/sample_" + std::to_string(best) + "/feedback.txt");
-            if (best_overall.is_null() || better(b, best_overall)) best_overall = b;
-        }
-        dir.write_json(idir + "/summary.json", summary);
-        out.push_back(std::move(summary));
-    }
-    return {std::move(out), std::move(best_overall)};
-}
-
-} // namespace detail
+/// Optional hooks of a loop (each may be left empty), in the spirit of ensmallen's callbacks.
+struct loop_callbacks {
+    /// Draws a policy's behaviour (PNG bytes) for policy.png.
+    std::function<std::string(const act_fn&)> render_policy;
+    /// Lines of progress; empty: std::cerr. Silence with a function that drops them.
+    log_fn log;
+    /// Called after each candidate, finished or loaded from the run directory.
+    std::function<void(const candidate_result&)> on_candidate;
+};
 
 template <class Env, class FeatureFn, class PolicyOptimizer, class Reflector>
 class elemental_loop {
@@ -250,236 +158,192 @@ class elemental_loop {
     static_assert(check_reflector<Reflector>());
 
 public:
-    /// Makes an environment with `num_envs` worlds seeded with `seed`.
+    /// Makes an environment with `num_envs` worlds seeded with `seed` (two per candidate).
     using env_factory = std::function<std::unique_ptr<Env>(int num_envs, std::uint64_t seed)>;
     /// Makes a fresh policy optimiser (one per candidate) seeded with `seed`.
     using optimizer_factory = std::function<PolicyOptimizer(std::uint64_t seed)>;
     /// Builds a reply into features (never throws for faults of the model's code).
     using feature_builder = std::function<feature_build<FeatureFn>(const std::string& reply)>;
-    /// Draws a policy's behaviour (PNG bytes); optional.
-    using policy_renderer = std::function<std::string(const act_fn&)>;
 
-    elemental_loop(loop_config cfg, env_factory make_env, optimizer_factory make_optimizer, feature_builder build,
-                   Reflector reflector, draft_context context, demo_states demos, run_dir dir)
-        : cfg_(std::move(cfg)), make_env_(std::move(make_env)), make_optimizer_(std::move(make_optimizer)),
-          build_(std::move(build)), reflector_(std::move(reflector)), ctx_(std::move(context)),
-          demos_(std::move(demos)), dir_(std::move(dir)) {
-        if (demos_.trajectories.empty())
+    /// The loop's policy objects, ready-built and owned by the loop: the Reflector itself, and
+    /// the sources of the per-candidate objects (features from replies, fresh environments and
+    /// optimisers with the candidate's seeds).
+    struct parts {
+        Reflector reflector;
+        feature_builder build;
+        env_factory make_env;
+        optimizer_factory make_optimizer;
+    };
+
+    elemental_loop(loop_config cfg, parts p, task_inputs inputs, run_dir dir, loop_callbacks hooks = {})
+        : cfg_(std::move(cfg)), parts_(std::move(p)), in_(std::move(inputs)), dir_(std::move(dir)), hooks_(std::move(hooks)),
+          selection_{cfg_.selection} {
+        if (in_.demos.trajectories.empty())
             throw config_error("elemental.loop.no_demos", "the loop needs at least one demonstration trajectory");
-        observation_stats(demos_.all(), demo_obs_mean_, demo_obs_sd_);
+        if (!parts_.build || !parts_.make_env || !parts_.make_optimizer)
+            throw config_error("elemental.loop.parts", "the loop needs a feature builder, an environment factory and an optimiser factory");
+        observation_stats(in_.demos.all(), demo_obs_mean_, demo_obs_sd_);
     }
 
-    [[nodiscard]] Reflector& reflector() { return reflector_; }
+    [[nodiscard]] Reflector& reflector() { return parts_.reflector; }
     [[nodiscard]] const loop_config& config() const { return cfg_; }
-    void on_render(policy_renderer r) { render_ = std::move(r); }
-    /// Lines of progress go here (std::cerr by default; nullptr silences them).
-    void set_log(std::ostream* os) { log_ = os; }
+    [[nodiscard]] const task_inputs& inputs() const { return in_; }
+    [[nodiscard]] const run_dir& dir() const { return dir_; }
+    [[nodiscard]] loop_callbacks& callbacks() { return hooks_; }
 
-    /// Runs (or resumes) the whole protocol; returns the summary also written to summary.json.
-    json run() {
+    /// Runs (or resumes) the whole protocol. The loop writes its iterations, candidates and the
+    /// best candidate's policy files; the run's summary is written by its method (run/).
+    protocol_result run() {
         dir_.remove_stale_temporaries();
         // Each iteration's best by the configured selection; the next iteration reflects on it.
-        json iterations, best_overall;
-        std::tie(iterations, best_overall) = detail::run_iterations(
+        protocol_result r = run_iterations(
             dir_, cfg_.iterations, cfg_.samples,
-            [this](int it, const std::string& r, const std::string& f) { return replies_for(it, r, f); },
-            [this](int it, int s, const std::string& reply) { return candidate(it, s, reply); },
-            [this](const json& a, const json& b) { return better(a, b); });
-        json summary = {{"task", ctx_.spec->name},
-                        {"selection", cfg_.selection},
-                        {"config", cfg_.to_json()},
-                        {"iterations", iterations},
-                        {"best", best_overall},
-                        {"demo_episode_length", demos_.mean_length()}};
-        if (!best_overall.is_null()) {
-            const std::string from = best_overall["dir"].get<std::string>();
-            if (dir_.exists(from + "/policy.json")) dir_.write("policy.json", dir_.read(from + "/policy.json"));
-            if (dir_.exists(from + "/policy.png")) dir_.write("policy.png", dir_.read(from + "/policy.png"));
-        }
-        dir_.write_json("summary.json", summary);
-        return summary;
+            [this](int it, const std::string& rep, const std::string& f) { return replies(it, rep, f); },
+            [this](int it, int s, const std::string& reply) {
+                candidate_result c = candidate(it, s, reply);
+                if (hooks_.on_candidate) hooks_.on_candidate(c);
+                return c;
+            },
+            [this](const candidate_result& a, const candidate_result& b) { return selection_.better(a, b); });
+        if (r.best)
+            for (const char* f : {"policy.json", "policy.png"})
+                if (dir_.exists(r.best->dir + "/" + f)) dir_.write(f, dir_.read(r.best->dir + "/" + f));
+        return r;
     }
 
 private:
-    bool better(const json& a, const json& b) const {
-        if (cfg_.selection == "gt_success") return num_from(a["eval"]["success"]) > num_from(b["eval"]["success"]);
-        return num_from(a["eval"]["demo_match"]) < num_from(b["eval"]["demo_match"]);
-    }
-
     void log(const std::string& line) {
-        if (log_) *log_ << line << std::endl;
+        if (hooks_.log) hooks_.log(line);
+        else std::cerr << line << std::endl;
     }
-
-    /// The n replies of iteration `it`, from the run directory when recorded, else from the Reflector.
-    std::vector<std::string> replies_for(int it, const std::string& best_reply, const std::string& best_feedback) {
-        return detail::replies_for(dir_, reflector_, ctx_, it, cfg_.samples, best_reply, best_feedback, log_fn(),
-                                   "[iteration " + std::to_string(it + 1) + "] drafting " + std::to_string(cfg_.samples) +
-                                       " feature functions",
-                                   "[iteration " + std::to_string(it + 1) + "] reflecting on the best candidate");
-    }
-
-    /// Builds a reply, re-prompting with the diagnostic up to max_repairs times; records every attempt.
-    std::optional<FeatureFn> build_with_repairs(const std::string& cdir, std::string reply, json& attempts,
-                                                std::string& final_reply) {
-        std::string source;
-        return detail::build_with_repairs<FeatureFn>(dir_, reflector_, ctx_, reflector_prompts(), build_, cfg_.max_repairs,
-                                                     cdir, std::move(reply), attempts, final_reply, source, log_fn());
-    }
-
-    detail::log_fn log_fn() {
+    log_fn logger() {
         return [this](const std::string& line) { log(line); };
     }
 
-    const prompt_set& reflector_prompts() {
-        if constexpr (requires { reflector_.prompts(); }) return reflector_.prompts();
-        else if constexpr (requires { reflector_.inner().prompts(); }) return reflector_.inner().prompts();
-        else {
-            static const prompt_set p = prompt_set::load();
-            return p;
-        }
+    /// The n replies of iteration `it`, from the run directory when recorded, else from the Reflector.
+    std::vector<std::string> replies(int it, const std::string& best_reply, const std::string& best_feedback) {
+        return replies_for(dir_, parts_.reflector, in_.context, it, cfg_.samples, best_reply, best_feedback, logger(),
+                           "[" + unit_name(it) + "] drafting " + std::to_string(cfg_.samples) + " feature functions",
+                           "[" + unit_name(it) + "] reflecting on the best candidate");
     }
 
     /// One candidate: build, IRL, evaluate, feedback. Skipped (loaded) when already completed.
-    json candidate(int it, int s, const std::string& reply) {
-        const std::string cdir = "iter_" + std::to_string(it) + "/sample_" + std::to_string(s);
+    candidate_result candidate(int it, int s, const std::string& reply) {
+        const std::string cdir = unit_name(it, s);
         if (dir_.exists(cdir + "/result.json")) {
-            log("[iteration " + std::to_string(it + 1) + " sample " + std::to_string(s + 1) + "] done before, loaded");
-            return dir_.read_json(cdir + "/result.json");
+            log("[" + cdir + "] done before, loaded");
+            return candidate_result::from_json(dir_.read_json(cdir + "/result.json"));
         }
-        log("[iteration " + std::to_string(it + 1) + " sample " + std::to_string(s + 1) + "] building features");
+        log("[" + cdir + "] building features");
         const auto t0 = std::chrono::steady_clock::now();
-        json attempts = json::array();
-        std::string final_reply;
-        auto features = build_with_repairs(cdir, reply, attempts, final_reply);
-        dir_.write(cdir + "/reply.txt", final_reply);
-        json res = {{"iteration", it}, {"sample", s}, {"dir", cdir}, {"attempts", attempts},
-                    {"usable", features.has_value()},
-                    {"usable_first_try", features.has_value() && attempts.size() == 1}};
-        if (!features) {
+        auto b = build_with_repairs<FeatureFn>(dir_, parts_.reflector, in_.context, parts_.build, cfg_.max_repairs, cdir, reply,
+                                               logger());
+        dir_.write(cdir + "/reply.txt", b.final_reply);
+        candidate_result res;
+        res.iteration = it;
+        res.sample = s;
+        res.dir = cdir;
+        res.attempts = b.attempts;
+        res.usable = b.built.has_value();
+        res.usable_first_try = b.built.has_value() && b.attempts.size() == 1;
+        if (!b.built) {
             dir_.write(cdir + "/feedback.txt", "");
-            dir_.write_json(cdir + "/result.json", res);
+            dir_.write_json(cdir + "/result.json", res.to_json());
             return res;
         }
-        FeatureFn& phi = *features;
-        res["features"] = phi.names();
+        FeatureFn& phi = *b.built;
+        res.features = phi.names();
         try {
             irl_candidate(phi, it, s, cdir, res);
         } catch (const error& e) {
             // The module passed its probe but failed on a later batch (e.g. names changed): the
             // candidate is not usable; the run goes on.
-            res["usable"] = false;
-            res["runtime_error"] = e.what();
+            res.usable = false;
+            res.runtime_error = e.what();
             log(std::string("  failed at run time: ") + e.what());
             if (!dir_.exists(cdir + "/feedback.txt")) dir_.write(cdir + "/feedback.txt", "");
         }
         // Timing lives beside the result, not in it: a resumed run's summary equals an uninterrupted one's.
         dir_.write_json(cdir + "/timing.json",
                         {{"wall_seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}});
-        dir_.write_json(cdir + "/result.json", res);
+        dir_.write_json(cdir + "/result.json", res.to_json());
         return res;
     }
 
-    void irl_candidate(FeatureFn& phi, int it, int s, const std::string& cdir, json& res) {
+    void irl_candidate(FeatureFn& phi, int it, int s, const std::string& cdir, candidate_result& res) {
         const int nf = phi.num_features();
         const std::uint64_t cseed = derive_seed(cfg_.seed, 1000ull * static_cast<std::uint64_t>(it) + static_cast<std::uint64_t>(s));
-        auto train_env = make_env_(cfg_.train_envs, derive_seed(cseed, 1));
-        auto eval_env = make_env_(cfg_.eval_envs, derive_seed(cseed, 2));
-        PolicyOptimizer opt = make_optimizer_(derive_seed(cseed, 3));
+        auto train_env = parts_.make_env(cfg_.train_envs, derive_seed(cseed, 1));
+        auto eval_env = parts_.make_env(cfg_.eval_envs, derive_seed(cseed, 2));
+        PolicyOptimizer opt = parts_.make_optimizer(derive_seed(cseed, 3));
+        const auto& demos = in_.demos.trajectories;
 
-        // Demonstration feature counts (Eq. 4) and per-step means (Box 2).
-        Eigen::MatrixXd demo_sums(nf, static_cast<Eigen::Index>(demos_.trajectories.size()));
+        // Demonstration feature counts (Eq. 4) and per-step means and spread (Box 2, match floor).
+        Eigen::MatrixXd demo_sums(nf, static_cast<Eigen::Index>(demos.size()));
         std::vector<int> demo_len;
         Eigen::VectorXd demo_step_sum = Eigen::VectorXd::Zero(nf), demo_step_sq = Eigen::VectorXd::Zero(nf);
         double demo_steps = 0;
         Eigen::MatrixXf buf;
-        for (std::size_t j = 0; j < demos_.trajectories.size(); ++j) {
-            phi.compute(demos_.trajectories[j], buf);
+        for (std::size_t j = 0; j < demos.size(); ++j) {
+            phi.compute(demos[j], buf);
             demo_sums.col(static_cast<Eigen::Index>(j)) = buf.cast<double>().rowwise().sum();
             demo_step_sum += buf.cast<double>().rowwise().sum();
             demo_step_sq += buf.cast<double>().array().square().matrix().rowwise().sum();
             demo_steps += static_cast<double>(buf.cols());
             demo_len.push_back(static_cast<int>(buf.cols()));
         }
-        const Eigen::VectorXd demo_counts = feature_counts(demo_sums, demo_len, cfg_.irl.counts);
-        const Eigen::VectorXd demo_stderr = feature_count_stderr(demo_sums, demo_len, cfg_.irl.counts);
-        // A gap below match_tolerance x the features' typical per-step spread over the
-        // demonstrations is matched. One floor for all features: Eq. 5 compares raw gaps across
-        // features, so the floor is on that common scale (a nearly flat feature's tiny gap is not
-        // blown up into a full-size step).
         const Eigen::VectorXd demo_means = demo_step_sum / std::max(demo_steps, 1.0);
         const Eigen::VectorXd demo_step_sd =
             (demo_step_sq / std::max(demo_steps, 1.0) - demo_means.cwiseProduct(demo_means)).cwiseMax(0.0).cwiseSqrt();
-        const Eigen::VectorXd matched = Eigen::VectorXd::Constant(
-            nf, cfg_.irl.match_tolerance * (nf > 0 ? demo_step_sd.mean() : 0.0) *
-                    (cfg_.irl.counts == feature_count_mode::trajectory_sum ? demos_.mean_length() : 1.0));
+        maxent_irl irl(cfg_.irl, demo_sums, demo_len, demo_step_sd);  // Algorithm 1
 
-        Eigen::VectorXd theta = uniform_weights(nf);
-        Eigen::VectorXf theta_f = theta.cast<float>();
-        // Last `feedback_steps` steps of training: per-step feature means and IRL reward.
-        const int keep = cfg_.feedback_steps;
-        Eigen::MatrixXd recent(nf, keep);
-        Eigen::VectorXd recent_reward(keep);
-        long recent_n = 0;
-        episode_feature_accumulator train_acc(nf, cfg_.train_envs);
-        pearson train_corr;  // learned vs ground-truth reward on the last IRL iteration's training states
-        pearson learning_corr; // ... on every training state of every IRL iteration
+        Eigen::VectorXf theta_f = irl.theta().cast<float>();
+        reward_probe probe(nf, cfg_.feedback_steps, cfg_.train_envs, cfg_.counts_from_training);
         Eigen::MatrixXf phi_buf;
         const reward_fn learned = [&](const step_batch& b, Eigen::VectorXf& out) {
             phi.compute(b.next_obs, phi_buf);
             out.noalias() = phi_buf.transpose() * theta_f;  // R(s) = theta . phi(s)
-            const auto slot = static_cast<Eigen::Index>(recent_n % keep);
-            recent.col(slot) = phi_buf.cast<double>().rowwise().mean();
-            recent_reward(slot) = static_cast<double>(out.mean());
-            ++recent_n;
-            if (cfg_.counts_from_training) train_acc.add(phi_buf, b.done);
-            for (Eigen::Index i = 0; i < out.size(); ++i) {
-                train_corr.add(out[i], b.reward[i]);
-                learning_corr.add(out[i], b.reward[i]);
-            }
+            probe.observe(phi_buf, out, b);
         };
         const act_fn act = [&opt](const Eigen::MatrixXf& o, Eigen::MatrixXf& a) { opt.act(o, a); };
 
         json history = json::array();
         train_report last_report;
+        std::int64_t steps = 0;
         for (int m = 0; m < cfg_.irl.iterations; ++m) {
-            recent_n = 0;
-            train_acc.reset(nf, cfg_.train_envs);
-            train_corr = pearson{};
+            probe.begin_step();
             last_report = opt.train(*train_env, learned, train_budget{cfg_.policy_epochs});
+            steps += last_report.env_steps;
             Eigen::MatrixXd pol_sums;
             std::vector<int> pol_len;
             double pol_episode_length = 0, pol_success = std::numeric_limits<double>::quiet_NaN();
-            if (cfg_.counts_from_training && train_acc.num_completed() > 0) {
+            if (cfg_.counts_from_training && probe.episodes().num_completed() > 0) {
                 // The training rollouts' completed episodes stand in for the evaluation rollouts,
                 // which are skipped: that is what this option saves.
-                pol_sums = train_acc.sums(cfg_.eval_envs * 4);
-                pol_len = train_acc.last_lengths(cfg_.eval_envs * 4);
+                pol_sums = probe.episodes().sums(cfg_.eval_envs * 4);
+                pol_len = probe.episodes().last_lengths(cfg_.eval_envs * 4);
                 for (int l : pol_len) pol_episode_length += l;
                 pol_episode_length /= static_cast<double>(pol_len.size());
                 pol_success = last_report.final_success;
             } else {
+                const Eigen::VectorXd theta = irl.theta();
                 rollout_stats st = evaluate_policy(*eval_env, act, &phi, &theta);
                 pol_sums = std::move(st.feature_sums);
                 pol_len = std::move(st.lengths);
                 pol_episode_length = st.episode_length;
                 pol_success = st.success;
             }
-            const Eigen::VectorXd pol_counts = feature_counts(pol_sums, pol_len, cfg_.irl.counts);
-            const Eigen::VectorXd theta_before = theta;
-            const Eigen::VectorXd pol_stderr = feature_count_stderr(pol_sums, pol_len, cfg_.irl.counts);
-            const Eigen::VectorXd grad = irl_gradient(demo_counts, pol_counts);
-            const Eigen::VectorXd applied =
-                irl_update(theta, significant_gradient(grad, demo_stderr, pol_stderr, cfg_.irl.noise_z, matched), cfg_.irl);
-            theta_f = theta.cast<float>();
-            history.push_back({{"irl_step", m},
-                               {"theta_before", to_json_vec(theta_before)},
-                               {"gradient", to_json_vec(grad)},
-                               {"demo_counts_stderr", to_json_vec(demo_stderr)},
-                               {"policy_counts_stderr", to_json_vec(pol_stderr)},
-                               {"applied", to_json_vec(applied)},
-                               {"theta", to_json_vec(theta)},
-                               {"demo_counts", to_json_vec(demo_counts)},
-                               {"policy_counts", to_json_vec(pol_counts)},
+            const irl_step_record& r = irl.step(pol_sums, pol_len);
+            theta_f = irl.theta().cast<float>();
+            history.push_back({{"irl_step", r.irl_step},
+                               {"theta_before", to_json_vec(r.theta_before)},
+                               {"gradient", to_json_vec(r.gradient)},
+                               {"demo_counts_stderr", to_json_vec(r.demo_counts_stderr)},
+                               {"policy_counts_stderr", to_json_vec(r.policy_counts_stderr)},
+                               {"applied", to_json_vec(r.applied)},
+                               {"theta", to_json_vec(r.theta)},
+                               {"demo_counts", to_json_vec(r.demo_counts)},
+                               {"policy_counts", to_json_vec(r.policy_counts)},
                                {"policy_episode_length", pol_episode_length},
                                {"success", num_or_null(pol_success)},
                                {"train_final_success", num_or_null(last_report.final_success)},
@@ -488,68 +352,65 @@ private:
                                {"diverged", last_report.diverged},
                                {"epoch_success", last_report.epoch_success},
                                {"epoch_reward", last_report.epoch_reward}});
-            log("  IRL step " + std::to_string(m + 1) + "/" + std::to_string(cfg_.irl.iterations) + ": policy episode length " +
-                feedback_number(pol_episode_length) + ", success " + feedback_number(pol_success) +
-                ", |grad|_1 " + feedback_number(grad.lpNorm<1>()));
-            dir_.write_json(cdir + "/irl.json", {{"names", phi.names()}, {"match_floor", to_json_vec(matched)}, {"history", history}});
+            log("  IRL step " + std::to_string(m) + " of " + std::to_string(cfg_.irl.iterations) + ": policy episode length " +
+                feedback_number(pol_episode_length) + ", success " + feedback_number(pol_success) + ", |grad|_1 " +
+                feedback_number(r.gradient.lpNorm<1>()));
+            dir_.write_json(cdir + "/irl.json",
+                            {{"names", phi.names()}, {"match_floor", to_json_vec(irl.match_floor())}, {"history", history}});
             if (last_report.diverged) break;
         }
 
         // Final evaluation with the learned reward; Box 2 feedback for the reflection.
+        const Eigen::VectorXd theta = irl.theta();
         rollout_stats fin = evaluate_policy(*eval_env, act, &phi, &theta);
-        const double match = demo_match_distance(demo_obs_mean_, demo_obs_sd_, demos_.mean_length(), fin.obs_mean, fin.obs_sd,
+        const double match = demo_match_distance(demo_obs_mean_, demo_obs_sd_, in_.demos.mean_length(), fin.obs_mean, fin.obs_sd,
                                                  fin.episode_length);
         feedback_data fb;
         fb.names = phi.names();
         fb.demo_means = demo_means;
-        fb.demo_episode_length = demos_.mean_length();
-        const long have = std::min<long>(recent_n, keep);
-        fb.policy_means = have ? Eigen::VectorXd(recent.leftCols(have).rowwise().mean()) : fin.feature_step_mean;
-        fb.policy_irl_reward = have ? recent_reward.head(have).mean() : fin.irl_reward;
+        fb.demo_episode_length = in_.demos.mean_length();
+        const bool have = probe.window_steps() > 0;
+        fb.policy_means = have ? probe.window_feature_means() : fin.feature_step_mean;
+        fb.policy_irl_reward = have ? probe.window_reward() : fin.irl_reward;
         fb.policy_episode_length = last_report.final_episode_length > 0 ? last_report.final_episode_length : fin.episode_length;
         fb.weights = theta;
-        fb.eval_steps = keep;
+        fb.eval_steps = cfg_.feedback_steps;
         if constexpr (requires { phi.non_finite_counts(); }) {
             const auto& c = phi.non_finite_counts();
             fb.nonfinite.assign(c.begin(), c.end());
         }
-        const std::string feedback = format_feedback(reflector_prompts(), fb);
-        dir_.write(cdir + "/feedback.txt", feedback);
+        dir_.write(cdir + "/feedback.txt", format_feedback(parts_.reflector.prompts(), fb));
         if constexpr (requires { opt.to_json(); }) dir_.write_json(cdir + "/policy.json", opt.to_json());
-        if (render_) dir_.write(cdir + "/policy.png", render_(act));
+        if (hooks_.render_policy) dir_.write(cdir + "/policy.png", hooks_.render_policy(act));
 
-        res["weights"] = to_json_vec(theta);
-        res["demo_feature_means"] = to_json_vec(demo_means);
-        res["policy_feature_means"] = to_json_vec(fb.policy_means);
-        res["nonfinite"] = fb.nonfinite;
-        res["eval"] = {{"success", num_or_null(fin.success)},
-                       {"episode_length", fin.episode_length},
-                       {"reward_correlation", num_or_null(fin.reward_correlation)},
-                       {"reward_correlation_training", num_or_null(train_corr.value())},
-                       {"reward_correlation_learning", num_or_null(learning_corr.value())},
-                       {"irl_reward", fin.irl_reward},
-                       {"gt_reward", fin.gt_reward},
-                       {"demo_match", match},
-                       {"episodes", static_cast<int>(fin.lengths.size())}};
-        res["train_final_success"] = num_or_null(last_report.final_success);
-        res["train_final_episode_length"] = last_report.final_episode_length;
-        std::int64_t steps = 0;
-        for (const auto& h : history) steps += h["env_steps"].get<std::int64_t>();
-        res["env_steps"] = steps;
+        res.weights = theta;
+        res.demo_feature_means = demo_means;
+        res.policy_feature_means = fb.policy_means;
+        res.nonfinite = fb.nonfinite;
+        eval_result e;
+        e.success = fin.success;
+        e.episode_length = fin.episode_length;
+        e.reward_correlation = fin.reward_correlation;
+        e.reward_correlation_training = probe.step_correlation();
+        e.reward_correlation_learning = probe.all_correlation();
+        e.irl_reward = fin.irl_reward;
+        e.gt_reward = fin.gt_reward;
+        e.demo_match = match;
+        e.episodes = static_cast<int>(fin.lengths.size());
+        res.eval = e;
+        res.train_final_success = last_report.final_success;
+        res.train_final_episode_length = last_report.final_episode_length;
+        res.env_steps = steps;
         log("  result: success " + feedback_number(fin.success) + ", demo_match " + feedback_number(match) +
             ", reward correlation " + feedback_number(fin.reward_correlation));
     }
 
     loop_config cfg_;
-    env_factory make_env_;
-    optimizer_factory make_optimizer_;
-    feature_builder build_;
-    Reflector reflector_;
-    draft_context ctx_;
-    demo_states demos_;
+    parts parts_;
+    task_inputs in_;
     run_dir dir_;
-    policy_renderer render_;
-    std::ostream* log_ = &std::cerr;
+    loop_callbacks hooks_;
+    selection_rule selection_;
     Eigen::VectorXd demo_obs_mean_, demo_obs_sd_;
 };
 

@@ -75,6 +75,7 @@ public:
         return inner_.draft(c, n);
     }
     [[nodiscard]] R& inner() { return inner_; }
+    [[nodiscard]] const prompt_set& prompts() const { return inner_.prompts(); }
 
 private:
     R inner_;

@@ -6,7 +6,10 @@
 #include <elemental/util/atomic_file.hpp>
 #include <elemental/util/error.hpp>
 
+#include <map>
+#include <mutex>
 #include <string>
+#include <string_view>
 
 namespace elemental {
 
@@ -22,6 +25,24 @@ inline std::string cut_marked_source(const std::string& file, const std::string&
     // Drop the indentation of the closing marker's line.
     while (!body.empty() && (body.back() == ' ' || body.back() == '\t')) body.pop_back();
     return body;
+}
+
+/// `cut_marked_source(file)`, cut once per file and kept for the program's life, so a World's
+/// `observation_source()` can be one line: `return cut_marked_source_once(__FILE__);`.
+inline std::string_view cut_marked_source_once(const char* file) {
+    static std::mutex mu;
+    static std::map<std::string, std::string> cut;  // nodes never move: the views stay valid
+    std::lock_guard lock(mu);
+    auto [it, fresh] = cut.try_emplace(file);
+    if (fresh) {
+        try {
+            it->second = cut_marked_source(file);
+        } catch (...) {
+            cut.erase(it);
+            throw;
+        }
+    }
+    return it->second;
 }
 
 } // namespace elemental

@@ -2,20 +2,13 @@
 /// \file
 /// `vec_env<World>`: N worlds of one task stepped across a thread team (EnvPool's shape: a
 /// compile-time spec beside a runtime config, a seeded generator per world). Each thread builds
-/// and alone touches its own contiguous slice of worlds. A `World` is one simulated instance:
-///
-///   using config = ...;                                   // the task's runtime config
-///   static task_spec make_spec(const config&);
-///   static std::string_view observation_source();         // cut from the task header
-///   World(const config&, const task_spec&);               // builds its physics world
-///   void reset(rng&);                                     // new episode
-///   void step(const float* action);                       // apply (clamped) action, substeps
-///   void observe(float* obs);                             // obs_dim floats
-///   bool evaluate(const float* obs, const float* action,  // ground-truth reward and success
-///                 float& reward, float& success);         //   signal; returns "terminated"
+/// and alone touches its own contiguous slice of worlds. A `World` is one simulated instance;
+/// its members are the `World` concept in sim/world.hpp, checked here at entry so that a missing
+/// member is named in a sentence.
 ///
 /// This header does not include Bullet: the physics lives in the World.
 #include <elemental/sim/task_spec.hpp>
+#include <elemental/sim/world.hpp>
 #include <elemental/util/error.hpp>
 #include <elemental/util/rng.hpp>
 #include <elemental/util/thread_team.hpp>
@@ -40,6 +33,8 @@ struct vec_env_options {
 
 template <class World>
 class vec_env {
+    static_assert(check_world<World>());
+
 public:
     using world_type = World;
     using config = typename World::config;

@@ -1,7 +1,8 @@
 #pragma once
 /// \file
-/// Byte encodings the VLM layer needs: base64 for image data URIs and SHA-256 (OpenSSL's EVP,
+/// Byte encodings the VLM layer needs: base64 for image data URIs (util/base64.hpp) and SHA-256 (OpenSSL's EVP,
 /// already a dependency of the core target, in util/sha256.hpp) for content addresses.
+#include <elemental/util/base64.hpp>
 #include <elemental/util/sha256.hpp>
 
 #include <cstdint>
@@ -10,34 +11,8 @@
 
 namespace elemental::vlm {
 
-/// Standard base64 (RFC 4648, with padding), as data URIs expect.
-inline std::string base64_encode(std::string_view bytes) {
-    static constexpr char table[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    std::string out;
-    out.reserve((bytes.size() + 2) / 3 * 4);
-    std::size_t i = 0;
-    for (; i + 2 < bytes.size(); i += 3) {
-        const std::uint32_t v = (std::uint32_t(std::uint8_t(bytes[i])) << 16) |
-                                (std::uint32_t(std::uint8_t(bytes[i + 1])) << 8) | std::uint8_t(bytes[i + 2]);
-        out += table[(v >> 18) & 63];
-        out += table[(v >> 12) & 63];
-        out += table[(v >> 6) & 63];
-        out += table[v & 63];
-    }
-    if (i + 1 == bytes.size()) {
-        const std::uint32_t v = std::uint32_t(std::uint8_t(bytes[i])) << 16;
-        out += table[(v >> 18) & 63];
-        out += table[(v >> 12) & 63];
-        out += "==";
-    } else if (i + 2 == bytes.size()) {
-        const std::uint32_t v = (std::uint32_t(std::uint8_t(bytes[i])) << 16) | (std::uint32_t(std::uint8_t(bytes[i + 1])) << 8);
-        out += table[(v >> 18) & 63];
-        out += table[(v >> 12) & 63];
-        out += table[(v >> 6) & 63];
-        out += '=';
-    }
-    return out;
-}
+/// Standard base64 (util/base64.hpp).
+using elemental::base64_encode;
 
 /// SHA-256 as 64 lowercase hex digits (util/sha256.hpp).
 using elemental::sha256_hex;

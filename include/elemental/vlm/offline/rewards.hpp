@@ -59,7 +59,7 @@ inline bool is_reward_conversation(const conversation& c) {
     return false;
 }
 
-namespace detail {
+namespace offline_detail {
 
 inline const char* reward_form_name(offline_reward_term::form f) {
     switch (f) {
@@ -88,15 +88,15 @@ inline std::string cfloat(float v) {
     return s;
 }
 
-} // namespace detail
+} // namespace offline_detail
 
 /// C++ source of an offline reward in the EUREKA contract, with its spec lines.
 inline std::string offline_reward_source(const std::vector<offline_reward_term>& terms) {
-    using detail::cfloat;
+    using offline_detail::cfloat;
     std::ostringstream s;
     s << "// Written by elemental's offline reward engineer (deterministic, not a language model).\n";
     for (const auto& t : terms) {
-        s << "// offline-reward-spec: " << t.name << " " << detail::reward_form_name(t.kind) << " " << t.weight;
+        s << "// offline-reward-spec: " << t.name << " " << offline_detail::reward_form_name(t.kind) << " " << t.weight;
         for (std::size_t j = 0; j < t.index.size(); ++j) s << " " << t.index[j] << ":" << t.center[j] << ":" << t.scale[j];
         s << "\n";
     }
@@ -139,7 +139,7 @@ inline std::vector<offline_reward_term> parse_offline_reward_spec(const std::str
         std::istringstream ls(line.substr(at + 24));
         offline_reward_term t;
         std::string form;
-        if (!(ls >> t.name >> form >> t.weight) || !detail::parse_reward_form(form, t.kind)) continue;
+        if (!(ls >> t.name >> form >> t.weight) || !offline_detail::parse_reward_form(form, t.kind)) continue;
         std::string item;
         while (ls >> item) {
             int i = 0;

@@ -24,7 +24,9 @@
 #include <elemental/loop/elemental_loop.hpp>
 #include <elemental/loop/feedback.hpp>
 #include <elemental/loop/prompts.hpp>
-#include <elemental/loop/run_dir.hpp>
+#include <elemental/loop/protocol.hpp>
+#include <elemental/loop/results.hpp>
+#include <elemental/util/run_dir.hpp>
 #include <elemental/util/config.hpp>
 #include <elemental/util/rng.hpp>
 
@@ -191,7 +193,7 @@ inline std::string format_reward_reflection(const prompt_set& p,
 
 /// The EUREKA baseline over compile-time parts, as `elemental_loop`: the Environment, the
 /// model's RewardFn, the PolicyOptimizer and a Reflector (a `vlm_reflector` over the EUREKA
-/// prompts in the `elemental` command).
+/// prompts in `elemental run --method eureka`).
 template <class Env, RewardFn Reward, class PolicyOptimizer, class Reflector>
 class eureka_loop {
     static_assert(check_environment<Env>());
@@ -203,105 +205,95 @@ public:
     using optimizer_factory = std::function<PolicyOptimizer(std::uint64_t seed)>;
     /// Builds a reply into a reward (never throws for faults of the model's code).
     using reward_builder = std::function<feature_build<Reward>(const std::string& reply)>;
-    using policy_renderer = std::function<std::string(const act_fn&)>;
 
-    eureka_loop(eureka_config cfg, env_factory make_env, optimizer_factory make_optimizer, reward_builder build,
-                Reflector reflector, prompt_set prompts, draft_context context, run_dir dir)
-        : cfg_(std::move(cfg)), make_env_(std::move(make_env)), make_optimizer_(std::move(make_optimizer)),
-          build_(std::move(build)), reflector_(std::move(reflector)), prompts_(std::move(prompts)),
-          ctx_(std::move(context)), dir_(std::move(dir)) {}
+    /// Ready-built policy objects and per-candidate sources, owned by the loop.
+    struct parts {
+        Reflector reflector;
+        reward_builder build;
+        env_factory make_env;
+        optimizer_factory make_optimizer;
+    };
 
-    [[nodiscard]] Reflector& reflector() { return reflector_; }
+    eureka_loop(eureka_config cfg, parts p, draft_context context, run_dir dir, loop_callbacks hooks = {})
+        : cfg_(std::move(cfg)), parts_(std::move(p)), ctx_(std::move(context)), dir_(std::move(dir)), hooks_(std::move(hooks)) {}
+
+    [[nodiscard]] Reflector& reflector() { return parts_.reflector; }
     [[nodiscard]] const eureka_config& config() const { return cfg_; }
-    void on_render(policy_renderer r) { render_ = std::move(r); }
-    void set_log(std::ostream* os) { log_ = os; }
+    [[nodiscard]] loop_callbacks& callbacks() { return hooks_; }
 
-    /// Runs (or resumes) the baseline; returns the summary also written to summary.json.
-    json run() {
+    /// Runs (or resumes) the baseline; the best sample's policy and reward are copied to the
+    /// run directory's top level.
+    protocol_result run() {
         // EUREKA reflects on the fittest sample of the current iteration.
-        json iterations, best_overall;
-        std::tie(iterations, best_overall) = detail::run_iterations(
+        protocol_result r = run_iterations(
             dir_, cfg_.iterations, cfg_.samples,
-            [this](int it, const std::string& r, const std::string& f) { return replies_for(it, r, f); },
-            [this](int it, int s, const std::string& reply) { return candidate(it, s, reply); },
-            [](const json& a, const json& b) { return fitter(a, b); });
-        json summary = {{"task", ctx_.spec ? ctx_.spec->name : std::string()},
-                        {"method", "eureka"},
-                        {"selection", "gt_success"},
-                        {"config", cfg_.to_json()},
-                        {"iterations", iterations},
-                        {"best", best_overall}};
-        if (!best_overall.is_null()) {
-            const std::string from = best_overall["dir"].get<std::string>();
+            [this](int it, const std::string& rep, const std::string& f) { return replies(it, rep, f); },
+            [this](int it, int s, const std::string& reply) {
+                candidate_result c = candidate(it, s, reply);
+                if (hooks_.on_candidate) hooks_.on_candidate(c);
+                return c;
+            },
+            [](const candidate_result& a, const candidate_result& b) { return select_by_gt_success::better(a, b); });
+        if (r.best)
             for (const char* f : {"policy.json", "policy.png", "reward.cpp"})
-                if (dir_.exists(from + "/" + f)) dir_.write(f, dir_.read(from + "/" + f));
-        }
-        dir_.write_json("summary.json", summary);
-        return summary;
+                if (dir_.exists(r.best->dir + "/" + f)) dir_.write(f, dir_.read(r.best->dir + "/" + f));
+        return r;
     }
 
 private:
-    /// EUREKA's fitness: the task's ground-truth success of the trained policy.
-    static bool fitter(const json& a, const json& b) {
-        return num_from(a["eval"]["success"]) > num_from(b["eval"]["success"]);
-    }
     void log(const std::string& line) {
-        if (log_) *log_ << line << std::endl;
+        if (hooks_.log) hooks_.log(line);
+        else std::cerr << line << std::endl;
     }
-
-    std::vector<std::string> replies_for(int it, const std::string& best_reply, const std::string& best_feedback) {
-        return detail::replies_for(dir_, reflector_, ctx_, it, cfg_.samples, best_reply, best_feedback, log_fn(),
-                                   "[eureka iteration " + std::to_string(it + 1) + "] drafting " +
-                                       std::to_string(cfg_.samples) + " reward functions",
-                                   "[eureka iteration " + std::to_string(it + 1) + "] reward reflection on the fittest sample");
-    }
-
-    std::optional<Reward> build_with_repairs(const std::string& cdir, std::string reply, json& attempts,
-                                             std::string& final_reply, std::string& source) {
-        return detail::build_with_repairs<Reward>(dir_, reflector_, ctx_, prompts_, build_, cfg_.max_repairs, cdir,
-                                                  std::move(reply), attempts, final_reply, source, log_fn());
-    }
-
-    detail::log_fn log_fn() {
+    log_fn logger() {
         return [this](const std::string& line) { log(line); };
     }
 
-    json candidate(int it, int s, const std::string& reply) {
-        const std::string cdir = "iter_" + std::to_string(it) + "/sample_" + std::to_string(s);
+    std::vector<std::string> replies(int it, const std::string& best_reply, const std::string& best_feedback) {
+        return replies_for(dir_, parts_.reflector, ctx_, it, cfg_.samples, best_reply, best_feedback, logger(),
+                           "[eureka " + unit_name(it) + "] drafting " + std::to_string(cfg_.samples) + " reward functions",
+                           "[eureka " + unit_name(it) + "] reward reflection on the fittest sample");
+    }
+
+    candidate_result candidate(int it, int s, const std::string& reply) {
+        const std::string cdir = unit_name(it, s);
         if (dir_.exists(cdir + "/result.json")) {
-            log("[eureka iteration " + std::to_string(it + 1) + " sample " + std::to_string(s + 1) + "] done before, loaded");
-            return dir_.read_json(cdir + "/result.json");
+            log("[eureka " + cdir + "] done before, loaded");
+            return candidate_result::from_json(dir_.read_json(cdir + "/result.json"));
         }
-        log("[eureka iteration " + std::to_string(it + 1) + " sample " + std::to_string(s + 1) + "] building the reward");
+        log("[eureka " + cdir + "] building the reward");
         const auto t0 = std::chrono::steady_clock::now();
-        json attempts = json::array();
-        std::string final_reply, source;
-        auto reward = build_with_repairs(cdir, reply, attempts, final_reply, source);
-        dir_.write(cdir + "/reply.txt", final_reply);
-        json res = {{"iteration", it}, {"sample", s}, {"dir", cdir}, {"attempts", attempts},
-                    {"usable", reward.has_value()}, {"usable_first_try", reward.has_value() && attempts.size() == 1}};
-        if (reward) {
-            dir_.write(cdir + "/reward.cpp", source);
+        auto b = build_with_repairs<Reward>(dir_, parts_.reflector, ctx_, parts_.build, cfg_.max_repairs, cdir, reply, logger());
+        dir_.write(cdir + "/reply.txt", b.final_reply);
+        candidate_result res;
+        res.iteration = it;
+        res.sample = s;
+        res.dir = cdir;
+        res.attempts = b.attempts;
+        res.usable = b.built.has_value();
+        res.usable_first_try = b.built.has_value() && b.attempts.size() == 1;
+        if (b.built) {
+            dir_.write(cdir + "/reward.cpp", b.source);
             try {
-                train_candidate(*reward, it, s, cdir, res);
+                train_candidate(*b.built, it, s, cdir, res);
             } catch (const error& e) {
-                res["usable"] = false;
-                res["runtime_error"] = e.what();
+                res.usable = false;
+                res.runtime_error = e.what();
                 log(std::string("  failed at run time: ") + e.what());
             }
         }
         if (!dir_.exists(cdir + "/feedback.txt")) dir_.write(cdir + "/feedback.txt", "");
-        res["wall_seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        dir_.write_json(cdir + "/result.json", res);
+        res.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        dir_.write_json(cdir + "/result.json", res.to_json());
         return res;
     }
 
-    void train_candidate(Reward& reward, int it, int s, const std::string& cdir, json& res) {
+    void train_candidate(Reward& reward, int it, int s, const std::string& cdir, candidate_result& res) {
         using wrapped = action_recording_env<Env>;
         const std::uint64_t cseed = derive_seed(cfg_.seed, 1000ull * static_cast<std::uint64_t>(it) + static_cast<std::uint64_t>(s));
-        wrapped train_env(make_env_(cfg_.train_envs, derive_seed(cseed, 1)));
-        wrapped eval_env(make_env_(cfg_.eval_envs, derive_seed(cseed, 2)));
-        PolicyOptimizer opt = make_optimizer_(derive_seed(cseed, 3));
+        wrapped train_env(parts_.make_env(cfg_.train_envs, derive_seed(cseed, 1)));
+        wrapped eval_env(parts_.make_env(cfg_.eval_envs, derive_seed(cseed, 2)));
+        PolicyOptimizer opt = parts_.make_optimizer(derive_seed(cseed, 3));
         const std::vector<std::string> names = reward.names();
         const std::size_t nout = names.size();
         // Per reward call: the mean over worlds of the reward and of each component.
@@ -327,7 +319,7 @@ private:
         comps.emplace_back("reward", checkpoint_means(trace[0], cfg_.checkpoints));
         const auto succ = checkpoint_means(rep.epoch_success, cfg_.checkpoints);
         const auto len = checkpoint_means(rep.epoch_episode_length, cfg_.checkpoints);
-        dir_.write(cdir + "/feedback.txt", format_reward_reflection(prompts_, comps, succ, len, cfg_.checkpoints));
+        dir_.write(cdir + "/feedback.txt", format_reward_reflection(parts_.reflector.prompts(), comps, succ, len, cfg_.checkpoints));
         json trace_json = json::object();
         for (const auto& [n, v] : comps) {
             json a = json::array();
@@ -339,36 +331,33 @@ private:
                                                   {"epoch_episode_length", rep.epoch_episode_length},
                                                   {"epoch_reward", rep.epoch_reward}});
         if constexpr (requires { opt.to_json(); }) dir_.write_json(cdir + "/policy.json", opt.to_json());
-        if (render_) dir_.write(cdir + "/policy.png", render_(act));
+        if (hooks_.render_policy) dir_.write(cdir + "/policy.png", hooks_.render_policy(act));
 
         std::vector<std::int64_t> nonfinite;
         if constexpr (requires { reward.non_finite_counts(); }) nonfinite.assign(reward.non_finite_counts().begin(), reward.non_finite_counts().end());
-        res["components"] = std::vector<std::string>(names.begin() + (nout ? 1 : 0), names.end());
-        res["nonfinite"] = nonfinite;
-        res["eval"] = {{"success", num_or_null(fin.success)},
-                       {"episode_length", fin.episode_length},
-                       {"reward_correlation", num_or_null(fin.reward_correlation)},
-                       {"written_reward", fin.irl_reward},
-                       {"gt_reward", fin.gt_reward},
-                       {"episodes", static_cast<int>(fin.lengths.size())}};
-        res["train_final_success"] = num_or_null(rep.final_success);
-        res["train_final_episode_length"] = rep.final_episode_length;
-        res["env_steps"] = rep.env_steps;
-        res["diverged"] = rep.diverged;
+        res.components = std::vector<std::string>(names.begin() + (nout ? 1 : 0), names.end());
+        res.nonfinite = nonfinite;
+        eval_result e;
+        e.success = fin.success;
+        e.episode_length = fin.episode_length;
+        e.reward_correlation = fin.reward_correlation;
+        e.written_reward = fin.irl_reward;
+        e.gt_reward = fin.gt_reward;
+        e.episodes = static_cast<int>(fin.lengths.size());
+        res.eval = e;
+        res.train_final_success = rep.final_success;
+        res.train_final_episode_length = rep.final_episode_length;
+        res.env_steps = rep.env_steps;
+        res.diverged = rep.diverged;
         log("  result: success " + feedback_number(fin.success) + ", reward correlation " +
             feedback_number(fin.reward_correlation) + (rep.diverged ? " (training diverged: " + rep.note + ")" : ""));
     }
 
     eureka_config cfg_;
-    env_factory make_env_;
-    optimizer_factory make_optimizer_;
-    reward_builder build_;
-    Reflector reflector_;
-    prompt_set prompts_;
+    parts parts_;
     draft_context ctx_;
     run_dir dir_;
-    policy_renderer render_;
-    std::ostream* log_ = &std::cerr;
+    loop_callbacks hooks_;
 };
 
 } // namespace elemental

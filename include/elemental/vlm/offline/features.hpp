@@ -28,7 +28,7 @@
 /// Every source carries its own machine-readable spec in `// offline-spec:` lines, from which the
 /// reflection step rebuilds what it wrote before.
 #include <elemental/sim/task_spec.hpp>
-#include <elemental/baselines/offline_reward.hpp>
+#include <elemental/vlm/offline/rewards.hpp>
 #include <elemental/vlm/backend.hpp>
 
 #include <Eigen/Core>
@@ -54,7 +54,7 @@ struct offline_feature {
     std::vector<float> scale;
 };
 
-namespace detail {
+namespace offline_detail {
 
 inline const char* form_name(offline_feature::form f) {
     switch (f) {
@@ -84,15 +84,15 @@ inline std::string flt(float v) {
     return s;
 }
 
-} // namespace detail
+} // namespace offline_detail
 
 /// C++ source of a feature set in the model's contract, with its `// offline-spec:` lines.
 inline std::string offline_source(const std::vector<offline_feature>& fs) {
-    using detail::flt;
+    using offline_detail::flt;
     std::ostringstream s;
     s << "// Written by elemental's offline feature engineer (deterministic, not a language model).\n";
     for (const auto& f : fs) {
-        s << "// offline-spec: " << f.name << " " << detail::form_name(f.kind);
+        s << "// offline-spec: " << f.name << " " << offline_detail::form_name(f.kind);
         for (std::size_t j = 0; j < f.index.size(); ++j) s << " " << f.index[j] << ":" << f.center[j] << ":" << f.scale[j];
         s << "\n";
     }
@@ -162,7 +162,7 @@ inline std::vector<offline_feature> parse_offline_spec(const std::string& text) 
         std::istringstream ls(line.substr(at + 17));
         offline_feature f;
         std::string form;
-        if (!(ls >> f.name >> form) || !detail::parse_form(form, f.kind)) continue;
+        if (!(ls >> f.name >> form) || !offline_detail::parse_form(form, f.kind)) continue;
         std::string item;
         while (ls >> item) {
             int i = 0;
@@ -362,7 +362,7 @@ public:
                     else if (g.kind == offline_feature::form::cauchy)
                         g.kind = margin ? offline_feature::form::gaussian : offline_feature::form::triangle;
                     why << "- " << f.name << ": demo " << d << " vs policy " << p << " (tip 2b): rewritten as "
-                        << detail::form_name(g.kind) << ".\n";
+                        << offline_detail::form_name(g.kind) << ".\n";
                     if (g.index.size() == 1 && directional(g.index[0])) {
                         offline_feature l{f.name + "_linear", offline_feature::form::linear, {}, {}, {}};
                         add_index(l, g.index[0]);

@@ -1,0 +1,148 @@
+#pragma once
+/// \file
+/// A run's resolved configuration: the task's config file (tasks/<task>/config.json, or one a
+/// user gives) with the run's choices applied: the `run` section (`run_settings`: task, method,
+/// VLM, demo input, cost cap, the user's own demonstrations) and the loop overrides. The
+/// resolved config is what config.json in the run directory holds; a run directory with
+/// recorded work is continued only by the same configuration (`open_run`).
+#include <elemental/loop/elemental_loop.hpp>
+#include <elemental/loop/prompts.hpp>
+#include <elemental/util/config.hpp>
+#include <elemental/util/config_fields.hpp>
+#include <elemental/util/paths.hpp>
+#include <elemental/util/run_dir.hpp>
+
+#include <filesystem>
+#include <iostream>
+#include <string>
+
+namespace elemental {
+
+/// Section `key` of a config, or null (every reader then yields its defaults).
+inline const json& config_section(const json& j, const char* key) {
+    static const json null_json;
+    return j.is_object() && j.contains(key) ? j.at(key) : null_json;
+}
+
+/// The `run` section: what a run is, beyond the task's and the loop's settings.
+struct run_settings {
+    std::string task = "cartpole";
+    std::string method = "elemental"; ///< run/methods.hpp: random | bc | irl | eureka | gt | elemental
+    std::string vlm = "offline";      ///< offline | openai | openai:MODEL | replay:DIR
+    std::string demo_input = "visual";
+    double max_cost = 0;              ///< USD; 0 = no cap
+    std::string demos;                ///< a dataset directory of the user's (demo/dataset.hpp format); "" = the expert's
+    std::string demo_picture;         ///< the picture of those demonstrations (PNG); "" = none
+
+    static const config_fields<run_settings>& fields() {
+        using C = run_settings;
+        static const config_fields<C> f{
+            string_field<C>("task", &C::task, {}, "Task name (see `elemental tasks`)", "task"),
+            string_field<C>("method", &C::method, {}, "elemental (default) | random | bc | irl | eureka | gt", "method"),
+            string_field<C>("vlm", &C::vlm, {}, "offline (default) | openai | openai:MODEL | replay:DIR", "vlm"),
+            string_field<C>("demo_input", &C::demo_input, {"visual", "none", "text", "random_visual"},
+                            "visual (default) | none | text | random_visual (ablations)", "demo-input"),
+            number_field<C>("max_cost", &C::max_cost, 0.0, 1e9,
+                            "Stop cleanly once the VLM's estimated cost reaches this many USD (0 = no cap)", "max-cost"),
+            string_field<C>("demos", &C::demos, {}, "Your own demonstrations: a dataset directory (README, Demonstrations)", "demos"),
+            string_field<C>("demo_picture", &C::demo_picture, {}, "A PNG picture of those demonstrations (the visual input)",
+                            "demo-picture"),
+        };
+        return f;
+    }
+    static run_settings from_json(const json& j) { return fields().read(j, "run"); }
+    [[nodiscard]] json to_json() const {
+        json j = fields().write(*this);
+        // Absent unless used, so that a run on the expert's demonstrations keeps its config.
+        if (demos.empty()) j.erase("demos");
+        if (demo_picture.empty()) j.erase("demo_picture");
+        return j;
+    }
+    [[nodiscard]] elemental::demo_input input() const {
+        using in = elemental::demo_input;
+        if (demo_input == "none") return in::none;
+        if (demo_input == "text") return in::text;
+        if (demo_input == "random_visual") return in::random_visual;
+        return in::visual;
+    }
+};
+
+/// The task's config: tasks/<task>/config.json under the data root, or the file given.
+inline json load_task_config(const std::string& task, const std::string& path = "") {
+    json cfg;
+    if (path.empty()) {
+        // A task without a config file runs on its reference defaults.
+        const std::filesystem::path p = data_root() / "tasks" / task / "config.json";
+        cfg = std::filesystem::exists(p) ? read_json_file(p) : json::object();
+    } else {
+        cfg = read_json_file(path);
+    }
+    if (!cfg.is_object()) throw config_error("elemental.config.type", "the config of " + task + " must be a JSON object");
+    return cfg;
+}
+
+/// What a caller asks for: the task config (file or already loaded), the run section, a
+/// variant, loop overrides (keys of the `loop` section) and the seed.
+struct run_request {
+    run_settings run;
+    std::string config_path;  ///< "" = tasks/<task>/config.json
+    std::string variant;      ///< "" = the config's
+    json loop = json::object(); ///< loop overrides
+    std::uint64_t seed = 42;
+};
+
+/// The resolved config of a run: the task's config with the request applied and checked.
+inline json resolve_run_config(const run_request& q) {
+    json cfg = load_task_config(q.run.task, q.config_path);
+    json& loop = cfg["loop"];
+    if (loop.is_null()) loop = json::object();
+    if (!q.variant.empty()) cfg["task"]["variant"] = q.variant;
+    for (auto it = q.loop.begin(); it != q.loop.end(); ++it) loop[it.key()] = it.value();
+    loop["seed"] = q.seed;
+    (void)loop_config::from_json(loop);  // bad overrides fail here, before anything is written
+    cfg["run"] = q.run.to_json();
+    (void)run_settings::from_json(cfg["run"]);
+    return cfg;
+}
+
+/// Whether a run directory holds recorded work (a finished candidate or a summary): only then
+/// does its configuration guard it against another one.
+inline bool has_recorded_work(const std::filesystem::path& root) {
+    namespace fs = std::filesystem;
+    if (fs::exists(root / "summary.json")) return true;
+    std::error_code ec;
+    for (auto it = fs::recursive_directory_iterator(root, ec); !ec && it != fs::recursive_directory_iterator(); it.increment(ec))
+        if (it->path().filename() == "result.json") return true;
+    return false;
+}
+
+/// Opens `root` for the resolved config `cfg`: a new directory gets config.json; the same
+/// configuration again continues its own run; a directory with recorded work under another
+/// configuration is refused (`[elemental.run.exists]`), one without any is started afresh.
+inline void open_run(const std::filesystem::path& root, const json& cfg) {
+    const run_dir dir(root);
+    if (dir.exists("config.json")) {
+        if (dir.read_json("config.json") == cfg) {
+            std::cerr << "elemental: " << root.string() << " holds this run already: resuming it\n";
+            return;
+        }
+        if (has_recorded_work(root))
+            throw io_error("elemental.run.exists", root.string() + " holds a run with another configuration: use --resume " +
+                                                       root.string() + " to continue it, or --out for a new directory");
+        std::cerr << "elemental: " << root.string() << " held another configuration but no finished work: starting afresh\n";
+        std::error_code ec;
+        std::filesystem::remove_all(root / "demos", ec);
+        for (const char* f : {"demo.png", "random_demo.png", "text_demo.txt", "vlm_usage.json", "wall.json"})
+            std::filesystem::remove(root / f, ec);
+    }
+    dir.write_json("config.json", cfg);
+}
+
+/// The resolved config of the run in `root` (for --resume).
+inline json read_run_config(const std::filesystem::path& root) {
+    if (!std::filesystem::exists(root / "config.json"))
+        throw io_error("elemental.run.resume", "--resume " + root.string() + ": no config.json there (not a run directory)");
+    return read_json_file(root / "config.json");
+}
+
+} // namespace elemental

@@ -1,0 +1,16 @@
+#pragma once
+/// \file
+/// The tasks this build knows: one entry per task, in the order `elemental tasks` lists them.
+/// Adding a task: its folder under tasks/, its include here, its type in the list.
+#include <elemental/sim/task_list.hpp>
+
+#include <tasks/ant/ant.hpp>
+#include <tasks/ballbalance/ballbalance.hpp>
+#include <tasks/cartpole/cartpole.hpp>
+#include <tasks/quadcopter/quadcopter.hpp>
+
+namespace elemental::tasks {
+
+using all = task_list<cartpole, ant, ballbalance, quadcopter>;
+
+} // namespace elemental::tasks
