@@ -265,3 +265,30 @@ TEST_CASE("a worker that cannot load its module is a load error; no worker is le
     }
     CHECK(no_children_left());
 }
+
+TEST_CASE("the worker is sealed like the probe: a system call on an unseen state ends only the worker") {
+    // Compiled directly (the source checks would refuse the declaration) and probed on states
+    // where the call never happens.
+    const std::string src = "extern \"C\" long write(int, const void*, unsigned long);\n"
+                            "void compute_feature(const float* o, elemental::Features& f) {\n"
+                            "    if (o[0] > 100) write(1, \"hi\", 2);\n    f(\"a\") = o[0];\n}\n";
+    const auto c = jit().compile(feature_contract(), src, 4);
+    REQUIRE_MESSAGE(c.ok(), c.diag.str());
+    const auto p = probe_module(c.module_path, feature_contract(), states());
+    REQUIRE_MESSAGE(p.ok(), p.diag.str());
+    if (!p.sandbox_note.empty()) {
+        MESSAGE("seccomp unavailable here (" << p.sandbox_note << "); skipped");
+        return;
+    }
+    feature_module m(c.module_path, 4, p.names);
+    Eigen::MatrixXf obs = states(), out;
+    obs(0, 1) = 500;
+    try {
+        m.compute(obs, out);
+        FAIL("expected probe_error");
+    } catch (const probe_error& e) {
+        CHECK(e.tag() == "elemental.features.crash");
+        CHECK(has(e.what(), "SIGSYS (a system call that is not allowed"));
+        CHECK(has(e.what(), "on observation 1 of a batch of 8"));
+    }
+}

@@ -139,6 +139,8 @@ inline std::string signal_hint(int sig, int obs_dim) {
         return " (a trap the compiler put where the code has undefined behaviour: a read or write through a null pointer, "
                "an index out of range, or a helper that ends without returning a value)";
     case SIGABRT: return " (aborted: an assertion, or an exception that escaped a noexcept function)";
+    case SIGSYS: return " (a system call that is not allowed: I/O, files, time, threads or processes)";
+    case SIGXFSZ: return " (a file write: no I/O is allowed)";
     default: return "";
     }
 }

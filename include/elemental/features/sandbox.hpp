@@ -3,7 +3,8 @@
 /// Running untrusted code in a forked child: resource limits, an optional seccomp filter, a pipe
 /// back to the parent, a wall-clock timeout after which the child is killed, and a wait that
 /// always reaps it. The probe (probe.hpp) runs a freshly compiled module here before the host
-/// ever calls it.
+/// ever calls it; the module's long-lived worker (worker.hpp) starts with the same child set-up
+/// (`enter_child`) and seals itself with the same filter, writing only to its socket.
 ///
 /// Limits in the child: RLIMIT_CPU (seconds of CPU; SIGXCPU, then SIGKILL one second later),
 /// RLIMIT_AS (the parent's current address space plus a budget, since the child starts as a

@@ -28,6 +28,7 @@
 #include <Eigen/Core>
 
 #include <dlfcn.h>
+#include <fcntl.h>
 #include <sys/mman.h>
 #include <sys/socket.h>
 #include <sys/syscall.h>
@@ -189,6 +190,7 @@ private:
 
     [[noreturn]] void worker_main(int fd, int other, std::size_t as_now) {
         ::close(other);
+        if (fd < 3) fd = ::fcntl(fd, F_DUPFD, 3); // (a host without stdin) before 0..2 go to /dev/null
         detail::enter_child(limits_, as_now, false);
         // Nothing of the host's open files (other workers' sockets, logs) stays reachable.
         if (fd != 3) {

@@ -12,7 +12,10 @@
 namespace elemental {
 
 /// Builds replies for `spec` (which must outlive the builder), probing each module on
-/// `probe_states` (obs_dim x N real states).
+/// `probe_states` (obs_dim x N real states). A usable module runs where `jit->options().isolation`
+/// says: by default in a sandboxed worker process, so a crash on a state the probe never saw
+/// raises probe_error (elemental.features.crash, with the signal and the state) from
+/// `compute` and fails only that candidate.
 inline std::function<feature_build<feature_module>(const std::string&)>
 jit_feature_builder(std::shared_ptr<const jit_compiler> jit, const task_spec& spec, Eigen::MatrixXf probe_states) {
     return [jit = std::move(jit), &spec, probe = std::move(probe_states)](const std::string& reply) {
