@@ -41,7 +41,8 @@
 ///     * 2 steps of 0.005 s, 20 iterations (the default): > 5 mm in 17%, > 2 cm in 1.6%, at most
 ///       3.8 cm; 4 x 0.005 s at 8 iterations: 8%, 0.05%, 2.2 cm at 1.4x the cost; 8 substeps:
 ///       < 1 cm always, at 3x the cost.
-///   A trained policy moves far more gently (see tests/ballbalance_test.cpp). Also needed: Bullet's
+///   Random actions are the worst case (a balancing policy moves the knees far more slowly); the
+///   tests check the feet at rest, under a tracked knee step and under the ball's impact. Also needed: Bullet's
 ///   articulated warm start at full strength (SOLVER_USE_ARTICULATED_WARMSTARTING, factor 1); by
 ///   default Gauss-Seidel restarts the joint rows from zero impulse every step and never converges
 ///   on the loop's static load (the legs sag unevenly, the tray tilts by ~1 mrad and a centred
@@ -58,12 +59,12 @@
 ///   have no physical units, so it cannot reproduce the reference's stiffness and damping either.
 ///   Instead each knee drive is one soft constraint row in the multibody solver
 ///   (`implicit_pd_drive` in sim/bullet_world.hpp, a btMultiBodyJointMotor whose row is made
-///   soft), solved with the feet, limits and contacts: the torque kp (target - q_next) - kd qdot_next with
-///   q_next = q + h qdot_next, i.e. the backward-Euler PD that PhysX's drive computes.
+///   soft), solved with the feet, limits and contacts: the torque kp (target - q_next) -
+///   kd qdot_next with q_next = q + h qdot_next, i.e. the backward-Euler PD that PhysX's drive
+///   computes.
 /// - Joint limits: speculative limit rows on all six hinges (`speculative_joint_limit` in
-///   sim/bullet_world.hpp;
-///   Bullet's own lets the passive hips, pushed through the loop, overshoot their +-45 deg by
-///   0.2 rad). Knee targets are clamped to the knee limits, as the reference clamps them.
+///   sim/bullet_world.hpp; Bullet's own lets the passive hips, pushed through the loop, overshoot
+///   their +-45 deg by 0.2 rad). Knee targets are clamped to the knee limits, as the reference clamps them.
 /// - Tray sensors: IsaacGym's three force sensors sit on the tray above each hip and report the
 ///   net wrench on the tray (the same force for all three; the observation then takes component
 ///   x of each sensor's force, and components x, y, z of each sensor's torque, as the reference's
