@@ -299,9 +299,12 @@ public:
         return t;
     }
 
+    /// The picture looks at the target point from 1.8 m: the 0.29 m quadcopter is large where it
+    /// settles, and its earlier, fainter poses come in from the sides.
     [[nodiscard]] render::camera_hint camera_hint() const {
-        return {.azimuth_deg = 25, .elevation_deg = 20, .fov_y_deg = 35, .margin = 0.1, .target = std::nullopt,
-                .distance = std::nullopt, .ground_z = std::nullopt};
+        return {.azimuth_deg = 25, .elevation_deg = 15, .fov_y_deg = 35, .margin = 0.1,
+                .target = Eigen::Vector3d(cfg_.target_x, cfg_.target_y, cfg_.target_z), .distance = 1.8,
+                .ground_z = std::nullopt};
     }
 
     [[nodiscard]] static constexpr int rotor_link(int k) { return 2 * k + 1; }
