@@ -18,5 +18,6 @@ elemental_own_target(fake_vlm_server)
 # The "add your own task" example: a user-defined Bullet task run through ElementalLoop.
 add_executable(custom_task custom_task.cpp)
 set_target_properties(custom_task PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
-target_link_libraries(custom_task PRIVATE elemental::elemental elemental::physics elemental::vlm CLI11::CLI11)
+target_link_libraries(custom_task PRIVATE elemental::elemental elemental::physics elemental::render elemental::vlm
+                      CLI11::CLI11)
 elemental_own_target(custom_task)

@@ -1,128 +1,13 @@
 #pragma once
-// `elemental eval --task T --policy FILE [--episodes N]`: rolls out the policy's deterministic
-// (mean) action in N fresh worlds for one episode each and prints the task's success metric,
-// the mean episode length and the mean ground-truth return. A policy file made for another task
-// (its "task" field, or its dimensions) is refused with one line naming both.
+// `elemental eval --task T --policy FILE [--episodes N]`: parses flags and calls the library
+// (run/evaluate.hpp): one episode per world with the policy's mean action, the task's metric.
 #include "common.hpp"
 
-#include <elemental/rl/ppo.hpp>
+#include <elemental/run/evaluate.hpp>
 
-#include <algorithm>
-#include <cstdio>
 #include <memory>
-#include <string>
-#include <vector>
 
 namespace elemental::cli {
-
-struct eval_options {
-    std::string task = "cartpole";
-    std::string policy;
-    std::string config;
-    std::string out;
-    int episodes = 100;
-    int threads = 2;
-    std::uint64_t seed = 7;
-};
-
-/// What one evaluation measured.
-struct eval_result {
-    int episodes = 0;
-    double success = 0;        ///< the task's metric (spec.success_name)
-    double episode_length = 0; ///< mean
-    int min_length = 0, max_length = 0;
-    double mean_return = 0; ///< ground-truth return per episode
-};
-
-/// One episode in each of `episodes` worlds, deterministic actions.
-template <class W>
-eval_result evaluate_policy(ppo& policy, const typename W::config& tcfg, int episodes, int threads, std::uint64_t seed) {
-    vec_env<W> env(tcfg, {.num_envs = episodes, .threads = threads, .seed = seed});
-    const task_spec& spec = env.spec();
-    const int n = env.num_envs();
-    std::vector<int> length(static_cast<std::size_t>(n), 0);
-    std::vector<double> ret(static_cast<std::size_t>(n), 0.0), per_step(static_cast<std::size_t>(n), 0.0);
-    int remaining = n;
-    const Eigen::MatrixXf* obs = &env.reset();
-    Eigen::MatrixXf actions;
-    while (remaining > 0) {
-        policy.act(*obs, actions);
-        const step_batch& b = env.step(actions);
-        for (int i = 0; i < n; ++i) {
-            const auto si = static_cast<std::size_t>(i);
-            if (length[si] > 0) continue; // this world's first episode is over
-            ret[si] += b.reward[i];
-            per_step[si] += b.success[i];
-            if (b.done[si]) {
-                length[si] = b.episode_length[si];
-                --remaining;
-            }
-        }
-        obs = &b.obs;
-    }
-    eval_result r;
-    r.episodes = n;
-    double len_sum = 0, succ_sum = 0, ret_sum = 0;
-    for (int i = 0; i < n; ++i) {
-        const auto si = static_cast<std::size_t>(i);
-        len_sum += length[si];
-        ret_sum += ret[si];
-        succ_sum += per_step[si] / length[si];
-    }
-    r.episode_length = len_sum / n;
-    r.mean_return = ret_sum / n;
-    r.success = spec.success == success_kind::episode_length ? r.episode_length : succ_sum / n;
-    r.min_length = *std::min_element(length.begin(), length.end());
-    r.max_length = *std::max_element(length.begin(), length.end());
-    return r;
-}
-
-/// Reads a policy file and checks it was made for `task` (the file's "task" field and its
-/// dimensions against the task's spec).
-inline ppo load_policy_for(const std::string& path, const std::string& task, const task_spec& spec) {
-    const json j = read_json_file(path);
-    if (j.is_object() && j.contains("task") && j.at("task").is_string() && j.at("task").get<std::string>() != task)
-        throw config_error("elemental.eval.task_mismatch", "policy " + path + " was trained for task \"" +
-                                                               j.at("task").get<std::string>() + "\", not \"" + task + "\"");
-    ppo p = ppo::from_json(j);
-    if (p.obs_dim() != spec.obs_dim || p.act_dim() != spec.act_dim)
-        throw config_error("elemental.eval.task_mismatch",
-                           "policy " + path + " has obs " + std::to_string(p.obs_dim()) + ", act " +
-                               std::to_string(p.act_dim()) + "; task " + task + " has obs " + std::to_string(spec.obs_dim) +
-                               ", act " + std::to_string(spec.act_dim));
-    return p;
-}
-
-template <class W>
-int eval_task(const eval_options& o) {
-    if (o.episodes < 1 || o.episodes > 100000)
-        throw config_error("elemental.config.range", "--episodes " + std::to_string(o.episodes) + " is outside [1, 100000]");
-    if (o.threads < 1 || o.threads > 256)
-        throw config_error("elemental.config.range", "--threads " + std::to_string(o.threads) + " is outside [1, 256]");
-    const json cfg = load_task_config(o.task, o.config);
-    const typename W::config tcfg = W::config::from_json(section(cfg, "task"));
-    const task_spec spec = W::make_spec(tcfg);
-    ppo policy = load_policy_for(o.policy, o.task, spec);
-    const eval_result r = evaluate_policy<W>(policy, tcfg, o.episodes, o.threads, o.seed);
-    char line[256];
-    std::cout << "eval " << o.task << ": " << r.episodes << " episodes of " << o.policy << ": ";
-    if (spec.success != success_kind::episode_length) {
-        std::snprintf(line, sizeof line, "%s %.3f; ", spec.success_name.c_str(), r.success);
-        std::cout << line;
-    }
-    std::snprintf(line, sizeof line, "mean episode length %.1f (min %d, max %d); mean return %.2f\n", r.episode_length,
-                  r.min_length, r.max_length, r.mean_return);
-    std::cout << line;
-    if (!o.out.empty()) {
-        const json j = {{"task", o.task},         {"policy", o.policy},
-                        {"episodes", r.episodes}, {"seed", o.seed},
-                        {"success_name", spec.success_name}, {"success", r.success},
-                        {"episode_length", r.episode_length}, {"min_length", r.min_length},
-                        {"max_length", r.max_length}, {"mean_return", r.mean_return}};
-        write_file_atomic(o.out, j.dump(2) + "\n");
-    }
-    return 0;
-}
 
 inline void register_eval(CLI::App& app) {
     auto o = std::make_shared<eval_options>();
@@ -134,7 +19,7 @@ inline void register_eval(CLI::App& app) {
     cmd->add_option("-s,--seed", o->seed, "Seed of the evaluation worlds")->capture_default_str();
     cmd->add_option("-j,--threads", o->threads, "Environment threads")->capture_default_str();
     cmd->add_option("-o,--out", o->out, "Also write the result as JSON to this file");
-    cmd->callback([o] { with_task(o->task, [&]<class W>(std::type_identity<W>) { return eval_task<W>(*o); }); });
+    cmd->callback([o] { with_task(o->task, [&]<class W>(std::type_identity<W>) { return evaluate_policy_file<W>(*o, std::cout); }); });
 }
 
 } // namespace elemental::cli

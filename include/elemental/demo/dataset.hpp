@@ -127,7 +127,7 @@ private:
     }
 };
 
-namespace detail {
+namespace demo_detail {
 
 inline const char* success_kind_name(success_kind k) {
     return k == success_kind::episode_length ? "episode_length" : "mean_per_step";
@@ -147,7 +147,7 @@ std::vector<float> gather(const demo_set& d, int rows, Get get) {
     throw io_error(std::string("elemental.io.demo_") + std::string(what), file.string() + ": " + msg);
 }
 
-} // namespace detail
+} // namespace demo_detail
 
 /// Writes `d` into `dir` (created if needed): the arrays first, the header last, each atomically,
 /// so a directory with a header always has its arrays. Output depends only on `d` (no dates), so
@@ -164,12 +164,12 @@ inline void save_demos(const std::filesystem::path& dir, const demo_set& d) {
     auto f32 = [&](const char* file, std::vector<std::int64_t> shape, const std::vector<float>& v) {
         write_file_atomic(dir / file, npy::encode_f32(shape, v.data(), v.size()));
     };
-    f32("observations.npy", {T, d.obs_dim}, detail::gather(d, d.obs_dim, [](const auto& t) -> const auto& { return t.obs; }));
+    f32("observations.npy", {T, d.obs_dim}, demo_detail::gather(d, d.obs_dim, [](const auto& t) -> const auto& { return t.obs; }));
     f32("next_observations.npy", {T, d.obs_dim},
-        detail::gather(d, d.obs_dim, [](const auto& t) -> const auto& { return t.next_obs; }));
-    f32("actions.npy", {T, d.act_dim}, detail::gather(d, d.act_dim, [](const auto& t) -> const auto& { return t.actions; }));
-    f32("rewards.npy", {T}, detail::gather(d, 1, [](const auto& t) -> const auto& { return t.rewards; }));
-    f32("success.npy", {T}, detail::gather(d, 1, [](const auto& t) -> const auto& { return t.success; }));
+        demo_detail::gather(d, d.obs_dim, [](const auto& t) -> const auto& { return t.next_obs; }));
+    f32("actions.npy", {T, d.act_dim}, demo_detail::gather(d, d.act_dim, [](const auto& t) -> const auto& { return t.actions; }));
+    f32("rewards.npy", {T}, demo_detail::gather(d, 1, [](const auto& t) -> const auto& { return t.rewards; }));
+    f32("success.npy", {T}, demo_detail::gather(d, 1, [](const auto& t) -> const auto& { return t.success; }));
     const auto st = d.stats();
     std::vector<std::int32_t> lengths(st.lengths.begin(), st.lengths.end());
     write_file_atomic(dir / "episode_lengths.npy", npy::encode_i32({N}, lengths.data(), lengths.size()));
@@ -191,7 +191,7 @@ inline void save_demos(const std::filesystem::path& dir, const demo_set& d) {
     h["timeouts"] = timeouts;
     h["returns"] = st.returns;
     h["success"] = {{"name", d.success_name},
-                    {"kind", detail::success_kind_name(d.success)},
+                    {"kind", demo_detail::success_kind_name(d.success)},
                     {"per_trajectory", st.success},
                     {"mean", st.mean_success}};
     h["policy"] = {{"source", d.policy}, {"actions", d.action_mode}};
@@ -212,7 +212,7 @@ inline void save_demos(const std::filesystem::path& dir, const demo_set& d) {
 /// dimensions must match it (a cartpole demo given to an ant run fails here, not in the IRL).
 inline demo_set load_demos(const std::filesystem::path& dir, const task_spec* spec = nullptr) {
     namespace fs = std::filesystem;
-    using detail::demo_fail;
+    using demo_detail::demo_fail;
     const fs::path hp = dir / "demos.json";
     if (!fs::exists(hp))
         demo_fail("missing", hp, "no demonstration header here (write one with `elemental demos --task <task> --out " +

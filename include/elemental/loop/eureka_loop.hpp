@@ -113,26 +113,23 @@ struct eureka_config {
     int threads = 2;
     std::uint64_t seed = 42;
 
-    static eureka_config from_json(const json& j) {
-        eureka_config c;
-        config_reader r(j, "eureka");
-        c.iterations = r.number("iterations", c.iterations, 1, 100);
-        c.samples = r.number("samples", c.samples, 1, 64);
-        c.max_repairs = r.number("max_repairs", c.max_repairs, 0, 10);
-        c.policy_epochs = r.number("policy_epochs", c.policy_epochs, 1, 1000000);
-        c.checkpoints = r.number("checkpoints", c.checkpoints, 1, 1000);
-        c.train_envs = r.number("train_envs", c.train_envs, 1, 65536);
-        c.eval_envs = r.number("eval_envs", c.eval_envs, 1, 65536);
-        c.threads = r.number("threads", c.threads, 1, 256);
-        c.seed = r.number<std::uint64_t>("seed", c.seed, 0, ~0ull);
-        r.finish();
-        return c;
+    static const config_fields<eureka_config>& fields() {
+        using C = eureka_config;
+        static const config_fields<C> f{
+            number_field<C>("iterations", &C::iterations, 1, 100, "EUREKA iterations"),
+            number_field<C>("samples", &C::samples, 1, 64, "reward samples per iteration"),
+            number_field<C>("max_repairs", &C::max_repairs, 0, 10, "re-prompts with the diagnostic per sample"),
+            number_field<C>("policy_epochs", &C::policy_epochs, 1, 1000000, "PPO epochs per sample"),
+            number_field<C>("checkpoints", &C::checkpoints, 1, 1000, "points along training in the reward reflection"),
+            number_field<C>("train_envs", &C::train_envs, 1, 65536, "training worlds per sample"),
+            number_field<C>("eval_envs", &C::eval_envs, 1, 65536, "evaluation worlds per sample"),
+            number_field<C>("threads", &C::threads, 1, 256, "environment threads"),
+            number_field<C, std::uint64_t>("seed", &C::seed, 0, ~0ull, "seed"),
+        };
+        return f;
     }
-    [[nodiscard]] json to_json() const {
-        return {{"iterations", iterations}, {"samples", samples},         {"max_repairs", max_repairs},
-                {"policy_epochs", policy_epochs}, {"checkpoints", checkpoints}, {"train_envs", train_envs},
-                {"eval_envs", eval_envs},   {"threads", threads},         {"seed", seed}};
-    }
+    static eureka_config from_json(const json& j) { return fields().read(j, "eureka"); }
+    [[nodiscard]] json to_json() const { return fields().write(*this); }
 };
 
 /// Means of `values` (one per call or epoch) over `k` equal segments: the "values along

@@ -23,8 +23,14 @@ namespace elemental {
 inline json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 inline double num_from(const json& j) { return j.is_number() ? j.get<double>() : std::numeric_limits<double>::quiet_NaN(); }
 inline json to_json_vec(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
+/// Numbers of a JSON list; null (a NaN written out) reads back as NaN.
+inline std::vector<double> num_list(const json& j) {
+    std::vector<double> v;
+    for (const auto& x : j) v.push_back(num_from(x));
+    return v;
+}
 inline Eigen::VectorXd from_json_vec(const json& j) {
-    const auto v = j.get<std::vector<double>>();
+    const auto v = num_list(j);
     return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
 }
 

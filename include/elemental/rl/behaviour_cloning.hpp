@@ -16,6 +16,7 @@
 #include <elemental/rl/adam.hpp>
 #include <elemental/rl/ppo.hpp>
 #include <elemental/util/config.hpp>
+#include <elemental/util/config_fields.hpp>
 #include <elemental/util/error.hpp>
 #include <elemental/util/rng.hpp>
 
@@ -35,19 +36,19 @@ struct bc_config {
     int minibatch_size = 256;  ///< samples per Adam step (clamped to the data)
     float learning_rate = 1e-3f;
 
+    /// The "bc" section's keys and ranges (one table for reading and writing).
+    static const config_fields<bc_config>& fields() {
+        using C = bc_config;
+        static const config_fields<C> f{
+            number_field<C>("epochs", &C::epochs, 1, 100000, "passes over the demonstration samples"),
+            number_field<C>("minibatch_size", &C::minibatch_size, 1, 1 << 20, "samples per Adam step"),
+            number_field<C>("learning_rate", &C::learning_rate, 1e-7f, 1.0f, "Adam learning rate"),
+        };
+        return f;
+    }
     /// Reads the "bc" section; unknown keys and values out of range throw `config_error`.
-    static bc_config from_json(const json& j) {
-        bc_config c;
-        config_reader r(j, "bc");
-        c.epochs = r.number("epochs", c.epochs, 1, 100000);
-        c.minibatch_size = r.number("minibatch_size", c.minibatch_size, 1, 1 << 20);
-        c.learning_rate = r.number("learning_rate", c.learning_rate, 1e-7f, 1.0f);
-        r.finish();
-        return c;
-    }
-    [[nodiscard]] json to_json() const {
-        return {{"epochs", epochs}, {"minibatch_size", minibatch_size}, {"learning_rate", learning_rate}};
-    }
+    static bc_config from_json(const json& j) { return fields().read(j, "bc"); }
+    [[nodiscard]] json to_json() const { return fields().write(*this); }
 };
 
 /// What behaviour cloning measured.

@@ -43,7 +43,7 @@ enum class activation { relu, elu, tanh };
     throw config_error("elemental.config.choice", "activation \"" + s + "\" is not one of: elu, relu, tanh");
 }
 
-namespace detail {
+namespace rl_detail {
 
 /// ReLU's backward pass on an upstream gradient g given the layer's output a: g where a > 0.
 struct relu_backward_op {
@@ -85,24 +85,24 @@ struct tanh_backward_op {
     }
 };
 
-} // namespace detail
+} // namespace rl_detail
 } // namespace elemental
 
 namespace Eigen::internal {
 template <>
-struct functor_traits<elemental::detail::relu_backward_op> {
+struct functor_traits<elemental::rl_detail::relu_backward_op> {
     enum { Cost = 2, PacketAccess = true };
 };
 template <>
-struct functor_traits<elemental::detail::elu_forward_op> {
+struct functor_traits<elemental::rl_detail::elu_forward_op> {
     enum { Cost = 20, PacketAccess = packet_traits<float>::HasExp };
 };
 template <>
-struct functor_traits<elemental::detail::elu_backward_op> {
+struct functor_traits<elemental::rl_detail::elu_backward_op> {
     enum { Cost = 4, PacketAccess = true };
 };
 template <>
-struct functor_traits<elemental::detail::tanh_backward_op> {
+struct functor_traits<elemental::rl_detail::tanh_backward_op> {
     enum { Cost = 3, PacketAccess = true };
 };
 } // namespace Eigen::internal
@@ -218,7 +218,7 @@ public:
             }
             switch (act_) {
             case activation::relu: y = (y.colwise() + bias(l)).cwiseMax(0.0f); break;
-            case activation::elu: y = (y.colwise() + bias(l)).unaryExpr(detail::elu_forward_op{}); break;
+            case activation::elu: y = (y.colwise() + bias(l)).unaryExpr(rl_detail::elu_forward_op{}); break;
             case activation::tanh: y = (y.colwise() + bias(l)).array().tanh().matrix(); break;
             }
         }
@@ -253,9 +253,9 @@ public:
                 const auto a_prev = ws.hidden[su - 1].leftCols(n);
                 d_prev.noalias() = weight(l).transpose() * delta;
                 switch (act_) {
-                case activation::relu: d_prev = d_prev.binaryExpr(a_prev, detail::relu_backward_op{}); break;
-                case activation::elu: d_prev = d_prev.binaryExpr(a_prev, detail::elu_backward_op{}); break;
-                case activation::tanh: d_prev = d_prev.binaryExpr(a_prev, detail::tanh_backward_op{}); break;
+                case activation::relu: d_prev = d_prev.binaryExpr(a_prev, rl_detail::relu_backward_op{}); break;
+                case activation::elu: d_prev = d_prev.binaryExpr(a_prev, rl_detail::elu_backward_op{}); break;
+                case activation::tanh: d_prev = d_prev.binaryExpr(a_prev, rl_detail::tanh_backward_op{}); break;
                 }
             } else if (d_x) {
                 d_x->leftCols(n).noalias() = weight(0).transpose() * delta;
@@ -278,7 +278,7 @@ private:
             }
             switch (act_) {
             case activation::relu: y = (y + bias(l)).cwiseMax(0.0f); break;
-            case activation::elu: y = (y + bias(l)).unaryExpr(detail::elu_forward_op{}); break;
+            case activation::elu: y = (y + bias(l)).unaryExpr(rl_detail::elu_forward_op{}); break;
             case activation::tanh: y = (y + bias(l)).array().tanh().matrix(); break;
             }
         }

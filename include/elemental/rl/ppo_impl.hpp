@@ -82,19 +82,19 @@ inline json ppo_config::to_json() const {
 // construction, inference
 // ---------------------------------------------------------------------------------------------
 
-namespace detail {
+namespace rl_detail {
 inline constexpr float log_2pi = 1.8378770664093453f;
 /// Stream indices of the generators derived from the seed.
 inline constexpr std::uint64_t ppo_init_stream = 0x9970'0001;
 inline constexpr std::uint64_t ppo_sample_stream = 0x9970'0002;
-} // namespace detail
+} // namespace rl_detail
 
 inline ppo::ppo(int obs_dim, int act_dim, ppo_config cfg, std::uint64_t seed)
     : cfg_(std::move(cfg)), obs_dim_(obs_dim), act_dim_(act_dim), seed_(seed),
       actor_(obs_dim, cfg_.hidden, act_dim, cfg_.act), critic_(obs_dim, cfg_.hidden, 1, cfg_.act),
       lr_(cfg_.learning_rate), obs_rms_(obs_dim), value_rms_(1),
-      rng_(derive_seed(seed, detail::ppo_sample_stream)) {
-    rng init(derive_seed(seed, detail::ppo_init_stream));
+      rng_(derive_seed(seed, rl_detail::ppo_sample_stream)) {
+    rng init(derive_seed(seed, rl_detail::ppo_init_stream));
     actor_.init(init);
     critic_.init(init);
     log_std_ = Eigen::VectorXf::Constant(act_dim, cfg_.init_log_std);
@@ -185,7 +185,7 @@ inline ppo_loss ppo::loss_and_gradients(const ppo_minibatch& mb) {
     auto z = z_.leftCols(M);
     z = ((mb.actions - mu).array().colwise() * inv_sigma_).matrix();
     // -log pi(a|s) = 0.5 |z|^2 + sum log_std + 0.5 k log(2 pi); ratio = pi / pi_old.
-    const float log_norm = log_std_.sum() + 0.5f * static_cast<float>(act_dim_) * detail::log_2pi;
+    const float log_norm = log_std_.sum() + 0.5f * static_cast<float>(act_dim_) * rl_detail::log_2pi;
     ratio_.head(M) =
         (mb.old_neglogp.array() - 0.5f * z.colwise().squaredNorm().transpose().array() - log_norm).exp();
 
@@ -241,7 +241,7 @@ inline ppo_loss ppo::loss_and_gradients(const ppo_minibatch& mb) {
     log_std_grad_.noalias() = z * coef_.head(M);
     log_std_grad_.array() -= coef_.head(M).sum() + cfg_.entropy_coef;
 
-    const double entropy = (0.5 + 0.5 * detail::log_2pi) * act_dim_ + log_std_.sum();
+    const double entropy = (0.5 + 0.5 * rl_detail::log_2pi) * act_dim_ + log_std_.sum();
     out.actor = a_sum * inv_m;
     out.critic = c_sum * inv_m;
     out.bounds = bounds;
@@ -398,7 +398,7 @@ void ppo::rollout(E& env, const reward_fn& reward, const Eigen::MatrixXf*& obs, 
     const auto& spec = env.spec();
     old_log_std_ = log_std_;
     const Eigen::VectorXf sigma = log_std_.array().exp().matrix();
-    const float log_norm = log_std_.sum() + 0.5f * static_cast<float>(act_dim_) * detail::log_2pi;
+    const float log_norm = log_std_.sum() + 0.5f * static_cast<float>(act_dim_) * rl_detail::log_2pi;
     for (int t = 0; t < T; ++t) {
         const Eigen::Index c0 = static_cast<Eigen::Index>(t) * N;
         auto o = obs_buf_.middleCols(c0, N);
@@ -617,7 +617,7 @@ train_report ppo::train(E& env, const reward_fn& reward, train_budget budget) {
 // serialisation
 // ---------------------------------------------------------------------------------------------
 
-namespace detail {
+namespace rl_detail {
 
 inline json mlp_to_json(const mlp& net) {
     json layers = json::array();
@@ -695,7 +695,7 @@ inline void rms_from_json(running_mean_std& r, const json& j, const std::string&
     r.restore(mean, var, j.at("count").get<double>());
 }
 
-} // namespace detail
+} // namespace rl_detail
 
 inline json ppo::to_json() const {
     return {{"format", "elemental.ppo"},
@@ -705,15 +705,15 @@ inline json ppo::to_json() const {
             {"seed", seed_},
             {"config", cfg_.to_json()},
             {"learning_rate", lr_},
-            {"obs_normalizer", detail::rms_to_json(obs_rms_)},
-            {"value_normalizer", detail::rms_to_json(value_rms_)},
+            {"obs_normalizer", rl_detail::rms_to_json(obs_rms_)},
+            {"value_normalizer", rl_detail::rms_to_json(value_rms_)},
             {"log_std", std::vector<float>(log_std_.data(), log_std_.data() + log_std_.size())},
-            {"actor", detail::mlp_to_json(actor_)},
-            {"critic", detail::mlp_to_json(critic_)}};
+            {"actor", rl_detail::mlp_to_json(actor_)},
+            {"critic", rl_detail::mlp_to_json(critic_)}};
 }
 
 inline ppo ppo::from_json(const json& j) {
-    using detail::bad_policy;
+    using rl_detail::bad_policy;
     if (!j.is_object() || j.value("format", std::string()) != "elemental.ppo")
         bad_policy("not a PPO policy file (\"format\" is not \"elemental.ppo\")");
     if (!j.contains("version") || !j.at("version").is_number_integer() || j.at("version").get<int>() != 1)
@@ -727,12 +727,12 @@ inline ppo ppo::from_json(const json& j) {
     const int od = j.at("obs_dim").get<int>(), ad = j.at("act_dim").get<int>();
     const std::uint64_t seed = j.contains("seed") && j.at("seed").is_number_unsigned() ? j.at("seed").get<std::uint64_t>() : 0;
     ppo p(od, ad, ppo_config::from_json(j.at("config")), seed);
-    detail::mlp_from_json(p.actor_, j.at("actor"), "actor");
-    detail::mlp_from_json(p.critic_, j.at("critic"), "critic");
-    const auto ls = detail::float_list(j.at("log_std"), "log_std", static_cast<std::size_t>(ad));
+    rl_detail::mlp_from_json(p.actor_, j.at("actor"), "actor");
+    rl_detail::mlp_from_json(p.critic_, j.at("critic"), "critic");
+    const auto ls = rl_detail::float_list(j.at("log_std"), "log_std", static_cast<std::size_t>(ad));
     p.log_std_ = Eigen::Map<const Eigen::VectorXf>(ls.data(), ad);
-    detail::rms_from_json(p.obs_rms_, j.at("obs_normalizer"), "obs_normalizer");
-    detail::rms_from_json(p.value_rms_, j.at("value_normalizer"), "value_normalizer");
+    rl_detail::rms_from_json(p.obs_rms_, j.at("obs_normalizer"), "obs_normalizer");
+    rl_detail::rms_from_json(p.value_rms_, j.at("value_normalizer"), "value_normalizer");
     if (j.contains("learning_rate") && j.at("learning_rate").is_number()) p.lr_ = j.at("learning_rate").get<float>();
     return p;
 }

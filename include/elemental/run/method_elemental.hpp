@@ -17,7 +17,7 @@ struct elemental_method {
     static method_outcome run(run_session<W>& s) {
         const vlm_stack stack = s.make_vlm(std::make_unique<vlm::offline_backend>(s.spec(), s.demo_trajectories().trajectories));
         vlm_reflector reflector = s.make_reflector(stack, prompt_set::load(), s.settings().input());
-        const auto build = jit_feature_builder(std::make_shared<const jit_compiler>(jit_options{}), s.spec(), s.probe_states());
+        const auto build = jit_feature_builder(std::make_shared<const jit_compiler>(jit_options::from_json(config_section(s.config(), "jit"))), s.spec(), s.probe_states());
         const protocol_result r = s.loop().reflection ? go(s, std::move(reflector), build)
                                                       : go(s, no_reflection<vlm_reflector>(std::move(reflector)), build);
         std::string note;

@@ -27,7 +27,7 @@ struct eureka_method {
         vlm_reflector reflector = s.make_reflector(stack, prompt_set::load(data_root() / "prompts" / "eureka"), demo_input::none);
         Eigen::MatrixXf probe_obs, probe_act;
         s.probe_states(probe_obs, probe_act);
-        auto jit = std::make_shared<jit_compiler>(jit_options{});
+        auto jit = std::make_shared<jit_compiler>(jit_options::from_json(config_section(s.config(), "jit")));
         const task_spec* spec = &s.spec();
         typename loop_t::parts parts{
             .reflector = std::move(reflector),

@@ -133,7 +133,7 @@ struct run_summary {
             for (const auto& it : j["iterations"]) s.iterations->push_back(iteration_result::from_json(it));
         }
         if (j.contains("best") && j["best"].is_object()) s.best = candidate_result::from_json(j["best"]);
-        if (j.contains("epoch_success")) s.epoch_success = j["epoch_success"].get<std::vector<double>>();
+        if (j.contains("epoch_success")) s.epoch_success = num_list(j["epoch_success"]);
         s.wall_seconds = num_from(j.value("wall_seconds", json()));
         s.env_steps = j.value("env_steps", std::int64_t{0});
         return s;
