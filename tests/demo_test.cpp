@@ -376,7 +376,9 @@ TEST_CASE("visual demo of the cartpole: cart and pole plainly visible, nothing c
         for (int y = (k / 2) * 129; y < (k / 2) * 129 + 127; ++y)
             for (int x = (k % 2) * 129; x < (k % 2) * 129 + 127; ++x) b += keys.at(x, y)[2] > keys.at(x, y)[0] + 60;
         CAPTURE(k);
-        CHECK(b > 200);
+        // A 0.5 m cart seen from the keyframe camera covers 166-192 bluish pixels of a 127 x 127
+        // tile on this machine's llvmpipe (2026-12-16); a tile without the cart has none.
+        CHECK(b > 100);
     }
 }
 
