@@ -307,12 +307,65 @@ TEST_CASE("the offline backend answers the EUREKA contract with rewards that com
         const Eigen::VectorXf mean_terms = out.bottomRows(out.rows() - 1).colwise().mean().transpose();
         CHECK((out.row(0).transpose() - mean_terms).cwiseAbs().maxCoeff() < 1e-4f);
     }
-    // Family 1 adds a linear progress term for the quantity the demonstration holds away from zero.
-    CHECK(replies.choices[1].text.find("cart_position_progress") != std::string::npos);
+    // No demonstration is read: the quantity the demonstration holds away from zero gets no
+    // progress term (the task text asks for no direction).
+    CHECK(replies.choices[1].text.find("cart_position_progress") == std::string::npos);
+}
+
+TEST_CASE("the offline EUREKA stand-in never reads the demonstrations: other demonstrations, the same bytes") {
+    const task_spec spec = four_dim_spec();
+    rng g(5);
+    Eigen::MatrixXf a(4, 300), b(4, 50);
+    for (int i = 0; i < 300; ++i)
+        for (int k = 0; k < 4; ++k) a(k, i) = 0.5f + 0.1f * uniform(g, -1, 1);
+    for (int i = 0; i < 50; ++i)
+        for (int k = 0; k < 4; ++k) b(k, i) = -3.0f + 2.0f * uniform(g, -1, 1);
+    vlm::offline_backend with_a(spec, a), with_b(spec, b);
+    const vlm::conversation draft = {vlm::text_message("system", "float compute_reward(const float* obs_buf, ...)"),
+                                     vlm::text_message("user", "Write a reward function.")};
+    const auto ra = with_a.complete(draft, 3), rb = with_b.complete(draft, 3);
+    REQUIRE(ra.choices.size() == 3);
+    for (std::size_t k = 0; k < 3; ++k) CHECK(ra.choices[k].text == rb.choices[k].text);
+    // ... and the reflection on the same feedback too.
+    vlm::conversation reflect = draft;
+    reflect.push_back(vlm::text_message("assistant", ra.choices[0].text));
+    reflect.push_back(vlm::text_message("user", "cart_position_smallness: [0.9, 0.9, 0.9], Max: 0.9\n"
+                                                "task_success: [10, 20, 30], Max: 30\n"));
+    const auto fa = with_a.complete(reflect, 3), fb = with_b.complete(reflect, 3);
+    for (std::size_t k = 0; k < 3; ++k) CHECK(fa.choices[k].text == fb.choices[k].text);
+    CHECK(fa.choices[0].text != ra.choices[0].text);  // the reflection did change the reward
+}
+
+TEST_CASE("the offline EUREKA stand-in reads a direction from the task text, and limits from the layout") {
+    task_spec spec = four_dim_spec();
+    spec.layout[1].meaning = "velocity (m/s), x forward, y left";
+    spec.layout[2].fail_below = -0.5;
+    spec.layout[2].fail_above = 0.5;
+    spec.description = "to make the cart run forward as fast as possible";
+    std::string prose;
+    const auto fwd = vlm::offline_reward_engineer(spec).draft(0, prose);
+    spec.description = "to make the cart run backward as fast as possible";
+    const auto bwd = vlm::offline_reward_engineer(spec).draft(0, prose);
+    spec.description = "to balance the pole";
+    const auto none = vlm::offline_reward_engineer(spec).draft(0, prose);
+    auto find = [](const std::vector<vlm::offline_reward_term>& ts, const std::string& name) {
+        for (const auto& t : ts)
+            if (t.name == name) return t;
+        return vlm::offline_reward_term{};
+    };
+    REQUIRE(find(fwd, "cart_velocity_progress").index.size() == 1);
+    CHECK(find(fwd, "cart_velocity_progress").scale[0] > 0);
+    CHECK(find(bwd, "cart_velocity_progress").scale[0] < 0);
+    CHECK(find(none, "cart_velocity_progress").index.empty());
+    // The pole angle: centred between its failure limits, scaled by half their distance.
+    const auto pole = find(none, "pole_angle_smallness");
+    REQUIRE(pole.index.size() == 1);
+    CHECK(pole.center[0] == doctest::Approx(0.0));
+    CHECK(pole.scale[0] == doctest::Approx(0.5));
 }
 
 TEST_CASE("offline reward reflection applies EUREKA's tips mechanically") {
-    vlm::offline_reward_engineer eng(four_dim_spec(), Eigen::VectorXd::Zero(4), Eigen::VectorXd::Constant(4, 0.1));
+    vlm::offline_reward_engineer eng(four_dim_spec());
     std::string prose;
     const auto prev = eng.draft(0, prose);
     REQUIRE(prev.size() == 4);

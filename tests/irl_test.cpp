@@ -1,4 +1,5 @@
 #include <elemental/eval/episode_features.hpp>
+#include <elemental/irl/algorithm1.hpp>
 #include <elemental/irl/maxent.hpp>
 
 #include <doctest/doctest.h>
@@ -58,6 +59,39 @@ TEST_CASE("IRL update: gradient and both normalisations against hand-computed va
     CHECK(t(0) == doctest::Approx(1.8333333));
     CHECK(t(1) == doctest::Approx(-0.1666667));
     CHECK(t(2) == doctest::Approx(0.3333333));
+}
+
+TEST_CASE("Algorithm 1 by default is Eq. 5-6 exactly: a gradient within sampling noise is applied, not zeroed") {
+    // Two demonstrations and two policy episodes of length 10; feature b's gap (0.1) lies well
+    // within its sampling noise (demonstration standard error 1.0).
+    Eigen::MatrixXd demo(2, 2), pol(2, 2);
+    demo << 10, 12,  // feature a: counts 11
+        4, 6;        // feature b: counts 5, standard error sd(4, 6) / sqrt(2) = 1
+    pol << 8, 8,     // feature a: 8
+        4.9, 4.9;    // feature b: 4.9
+    const std::vector<int> len{10, 10};
+    const Eigen::VectorXd sd = Eigen::VectorXd::Ones(2);
+    irl_options opt;
+    CHECK_FALSE(opt.noise_floor);
+    maxent_irl irl(opt, demo, len, sd);
+    CHECK(irl.match_floor().cwiseAbs().maxCoeff() == 0.0);
+    const auto& r = irl.step(pol, len);
+    // Eq. 4: (3, 0.1); Eq. 5: / 3.1; theta = (0.5, 0.5) + g = (1.467742, 0.532258); Eq. 6: / 2.
+    CHECK(r.gradient(0) == doctest::Approx(3.0));
+    CHECK(r.gradient(1) == doctest::Approx(0.1));
+    CHECK(r.applied(0) == doctest::Approx(3.0 / 3.1));
+    CHECK(r.applied(1) == doctest::Approx(0.1 / 3.1));
+    CHECK(r.theta(0) == doctest::Approx((0.5 + 3.0 / 3.1) / 2.0));
+    CHECK(r.theta(1) == doctest::Approx((0.5 + 0.1 / 3.1) / 2.0));
+
+    // The noise floor, an option of ours: feature b's component is zeroed before Eq. 5.
+    opt.noise_floor = true;
+    maxent_irl floored(opt, demo, len, sd);
+    const auto& f = floored.step(pol, len);
+    CHECK(f.applied(0) == doctest::Approx(1.0));
+    CHECK(f.applied(1) == 0.0);
+    CHECK(f.theta(0) == doctest::Approx(0.75));
+    CHECK(f.theta(1) == doctest::Approx(0.25));
 }
 
 TEST_CASE("IRL update: a zero gradient leaves theta as it was (no division by zero)") {

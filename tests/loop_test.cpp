@@ -100,3 +100,24 @@ TEST_CASE("loop config: bad values name the key") {
                       doctest::Contains("[elemental.config.choice] loop.selection = \"best\""));
     CHECK_THROWS_WITH(loop_config::from_json(json{{"samples", 0}}), doctest::Contains("loop.samples = 0 is outside"));
 }
+
+TEST_CASE("Table 1's metric: per-step success over the final 100 steps, a step with no ended episode counting 0") {
+    // 20-step episodes, all worlds in step: over steps 101..200 five steps end an episode (of
+    // length 20) and 95 end none, so the reference's episode-length metric reads 5 x 20 / 100 = 1.
+    toy::point_env env(3);
+    task_spec& spec = const_cast<task_spec&>(env.spec());
+    spec.success = success_kind::episode_length;
+    const act_fn forward = [](const Eigen::MatrixXf& o, Eigen::MatrixXf& a) { a.setConstant(1, o.cols(), 1.0f); };
+    CHECK(window_success(env, forward, 200) == doctest::Approx(1.0));
+    // A per-step signal (x > 0.5: steps 6..20 of each episode) averages as it is: 75 / 100.
+    spec.success = success_kind::mean_per_step;
+    CHECK(window_success(env, forward, 200) == doctest::Approx(0.75));
+    // step_success itself: no ended episode -> 0; else the mean length of those that ended.
+    step_batch b;
+    b.resize(1, 3);
+    spec.success = success_kind::episode_length;
+    CHECK(step_success(spec, b) == 0.0);
+    b.done = {1, 0, 1};
+    b.episode_length = {10, 99, 20};
+    CHECK(step_success(spec, b) == doctest::Approx(15.0));
+}

@@ -31,6 +31,7 @@ cell_result done(const std::string& task, const std::string& row, std::uint64_t 
     c.seed = seed;
     c.status = cell_result::state::done;
     c.success = success;
+    c.eval_success = 2 * success;  // distinct, so each table shows it reads its own metric
     c.reward_correlation = corr;
     c.wall_seconds = 60;
     c.demo_success = task == "cartpole" ? 499 : 2;
@@ -81,6 +82,9 @@ TEST_CASE("budgets: presets, inline JSON, files, per-task overrides, bad keys") 
     CHECK(a["loop"]["train_envs"] == 128);  // ant's override
     CHECK(a["bc"]["epochs"] == 200);        // the defaults still apply
     CHECK(table_budget::parse("paper").sections_for("cartpole")["loop"]["policy_epochs"] == 500);
+    // The paper's network for every task, Ant included.
+    CHECK(table_budget::parse("paper").sections_for("ant")["ppo"]["hidden"] == json::array({32, 32}));
+    CHECK(table_budget::parse("paper").sections_for("ant")["ppo"]["activation"] == "relu");
     const auto inl = table_budget::parse(R"({"name": "tiny", "loop": {"policy_epochs": 2}})");
     CHECK(inl.name == "tiny");
     CHECK(inl.describe({"cartpole"}).find("policy_epochs 2") != std::string::npos);
@@ -126,7 +130,7 @@ TEST_CASE("a cell is read from its run directory; unfinished and failed cells sa
     write_file_atomic(d / "summary.json", json{{"best", {{"eval", {{"success", 1.5}}}}}}.dump());
     CHECK_FALSE(cell_finished(d));  // not stamped by `elemental run` yet: it will be resumed
     write_file_atomic(d / "summary.json",
-                      json{{"best", {{"eval", {{"success", 1.5}, {"reward_correlation", 0.25}}}}},
+                      json{{"best", {{"train_final_success", 1.25}, {"eval", {{"success", 1.5}, {"reward_correlation", 0.25}}}}},
                            {"wall_seconds", 30.0},
                            {"env_steps", 1234},
                            {"vlm", {{"backend", "offline"}, {"is_language_model", false}}},
@@ -134,7 +138,8 @@ TEST_CASE("a cell is read from its run directory; unfinished and failed cells sa
                           .dump());
     const cell_result c = read_cell(d, base);
     CHECK(c.status == cell_result::state::done);
-    CHECK(c.success == 1.5);
+    CHECK(c.success == 1.25);      // the paper's metric: the final 100 training steps
+    CHECK(c.eval_success == 1.5);  // evaluation rollouts
     CHECK(c.reward_correlation == 0.25);
     CHECK(c.env_steps == 1234);
     CHECK(c.backend == "offline");
@@ -161,8 +166,17 @@ TEST_CASE("Table 1 and 2: best over seeds with mean +- sd, offline labels, alias
     CHECK(md_row(t1, "BC") == "| BC | failed |");
     CHECK(md_row(t1, "IRL") == "| IRL | - |");
     CHECK(md_row(t1, "w/o Visual Input [offline]") == "| w/o Visual Input [offline] | = ELEMENTAL: 300.0 † |");
-    CHECK(md_row(t1, "Demonstrations (expert)") == "| Demonstrations (expert) | 499.0 |");
+    CHECK(t1.find("| Demonstrations (expert)") == std::string::npos);  // in the evaluation table
     CHECK(t1.find("† The offline engineer does not read") != std::string::npos);
+    CHECK(t1.find("final 100 training steps") != std::string::npos);
+    // The evaluation table: the same cells' evaluation success, and the demonstrations.
+    const std::string t1e = table1_eval(d).markdown();
+    CHECK(md_row(t1e, "ELEMENTAL (Ours) [offline]").find("800.0 (700.0 ± 141.4)") != std::string::npos);
+    CHECK(md_row(t1e, "Demonstrations (expert)") == "| Demonstrations (expert) | 499.0 |");
+    CHECK(md.find("Table 1 (evaluation)") != std::string::npos);
+    CHECK(md.find("IRL update: the paper's Eq. 5-6 in every row") != std::string::npos);
+    CHECK(md.find("no layout block") != std::string::npos);
+    CHECK(metric_csv(d, 4).find("cartpole,original,elemental,ELEMENTAL (Ours),2,800.0000") != std::string::npos);
     const std::string t2 = table2(d).markdown();
     CHECK(t2.find("| Random") == std::string::npos);
     CHECK(t2.find("| GT Reward") == std::string::npos);
@@ -218,7 +232,8 @@ TEST_CASE("elemental table: a tiny grid writes every table, and a second run ski
     };
     fs::create_directories(root);
     run("first");
-    for (const char* f : {"tables.md", "table1.md", "table1.csv", "table2.md", "table2.csv", "cost.md", "tables.html", "grid.json"}) {
+    for (const char* f : {"tables.md", "table1.md", "table1.csv", "table1_eval.md", "table1_eval.csv", "table2.md", "table2.csv",
+                          "cost.md", "tables.html", "grid.json"}) {
         CAPTURE(f);
         CHECK(fs::exists(root / f));
     }
@@ -227,7 +242,10 @@ TEST_CASE("elemental table: a tiny grid writes every table, and a second run ski
     CHECK(md.find("Budget: **tiny**") != std::string::npos);
     CHECK(md.find("VLM backend: **offline**") != std::string::npos);
     const std::string random_row = md_row(md, "Random (LB)");
-    CHECK(random_row.find(" - ") == std::string::npos);  // a number
+    CHECK(random_row.find(" - ") == std::string::npos);  // a number: random reports the training-window metric too
+    CHECK(md_row(read_file(root / "table1_eval.md"), "Random (LB)").find(" - ") == std::string::npos);
+    const json rnd = read_json_file(root / "cartpole/random/seed42/summary.json");
+    CHECK(rnd["best"]["train_final_success"].get<double>() > 0);
     const json gt = read_json_file(root / "cartpole/gt/seed42/summary.json");
     CHECK(gt["method"] == "gt");
     CHECK(gt["best"]["epochs"] == 3);  // the budget's m x k

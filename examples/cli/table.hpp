@@ -27,17 +27,21 @@ struct table_cli {
     std::string tasks = "cartpole,ant", methods = "all", budget = "small", out = "runs/table", vlm = "offline";
     int seeds = 3, threads = 2;
     std::uint64_t first_seed = 42;
-    bool plan_only = false;
+    bool plan_only = false, prompt_layout = false;
 };
+
+/// "all, or comma-separated rows: random, bc, ..." from the grid's own row table.
+inline std::string methods_help() {
+    std::string h = "all, or comma-separated rows:";
+    for (const auto& r : table_rows()) h += (h.back() == ':' ? " " : ", ") + r.id;
+    return h;
+}
 
 inline void register_table(CLI::App& app) {
     auto o = std::make_shared<table_cli>();
     auto* cmd = app.add_subcommand("table", "Reproduce the paper's tables (baselines, ablations, Ant variants) on our tasks");
     cmd->add_option("--tasks", o->tasks, "Comma-separated tasks")->capture_default_str();
-    cmd->add_option("--methods", o->methods,
-                    "all, or comma-separated rows: random, bc, irl, eureka, elemental, no_reflection, no_grad_norm, "
-                    "no_weight_norm, no_visual, text_demo, random_visual, gt")
-        ->capture_default_str();
+    cmd->add_option("--methods", o->methods, methods_help())->capture_default_str();
     cmd->add_option("--seeds", o->seeds, "Seeds per cell (first-seed, first-seed + 1, ...)")->capture_default_str();
     cmd->add_option("--first-seed", o->first_seed, "The first seed")->capture_default_str();
     cmd->add_option("--budget", o->budget, "small (default) | paper | a JSON object | a JSON file")->capture_default_str();
@@ -45,6 +49,8 @@ inline void register_table(CLI::App& app) {
     cmd->add_option("--vlm", o->vlm, "offline (default) | openai | openai:MODEL | replay:DIR")->capture_default_str();
     cmd->add_option("-j,--threads", o->threads, "Environment threads per run")->capture_default_str();
     cmd->add_flag("--plan", o->plan_only, "List the cells that would run, run nothing");
+    cmd->add_flag("--prompt-layout", o->prompt_layout,
+                  "Addition of ours: give the model the observation layout block in every cell (stated in the tables)");
     cmd->callback([o] {
         const auto t0 = std::chrono::steady_clock::now();
         if (o->seeds < 1 || o->seeds > 100)
@@ -59,13 +65,14 @@ inline void register_table(CLI::App& app) {
         g.vlm = o->vlm;
         g.threads = o->threads;
         g.plan_only = o->plan_only;
+        g.prompt_layout = o->prompt_layout;
         const grid_outcome r = run_grid<cli_tasks>(g, std::cerr);
         if (g.plan_only) return;
         table_data d = collect_grid(g, r.cells);
         d.grid_wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         write_tables(g.out, d);
         write_file_atomic(g.out / "grid.json", json{{"tasks", g.tasks}, {"rows", g.rows}, {"seeds", g.seeds}, {"budget", g.budget.spec},
-                                                    {"budget_name", g.budget.name}, {"vlm", g.vlm}}
+                                                    {"budget_name", g.budget.name}, {"vlm", g.vlm}, {"prompt_layout", g.prompt_layout}}
                                                        .dump(2) + "\n");
         std::cout << tables_markdown(d) << "\ntables written to " << g.out.string() << " (tables.md, tables.html, table*.csv)\n";
         std::cerr << "elemental table: " << r.ran << " cells run, " << r.failed << " failed, in " << d.grid_wall_seconds << " s\n";

@@ -89,7 +89,7 @@ struct train_budget {
 struct train_report {
     std::int64_t env_steps = 0;
     double wall_seconds = 0;
-    double final_success = 0;        ///< task success averaged over the final 100 steps
+    double final_success = 0;        ///< step_success averaged over the final 100 steps (Table 1's number)
     double final_episode_length = 0; ///< mean length of the episodes ended in the final 100 steps
     double final_reward = 0;         ///< mean given reward per step over the final 100 steps
     std::vector<double> epoch_success;
@@ -127,6 +127,7 @@ struct draft_context {
     std::string demo_image_png;     ///< visual demonstration (PNG bytes); empty = no visual input
     std::string text_demo;          ///< the text-demo ablation's observation listing
     Eigen::MatrixXf demo_obs;       ///< demonstration states (obs_dim x T), for statistics
+    bool show_layout = false;       ///< run.prompt_layout: add the layout block (an addition of ours)
 };
 
 /// What the model is shown after an IRL run (paper, Box 2).

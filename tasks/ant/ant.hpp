@@ -262,6 +262,8 @@ public:
                 if (e - b > 1) f.meaning = "elements in reverse order: " + f.meaning;
             }
             std::reverse(s.layout.begin(), s.layout.end());
+            // The generalisation test is whether the model reads the reversal from the code.
+            s.layout_withheld = "variant reversed_obs permutes the observation; the observation code the model reads shows it";
         }
         s.success = success_kind::mean_per_step;
         s.success_name = c.target_x < 0 ? "mean progress (backward speed, m/s)" : "mean progress (forward speed, m/s)";
@@ -272,6 +274,15 @@ public:
     static std::string_view observation_source() {
         static const std::string src = cut_marked_source(__FILE__);
         return src;
+    }
+    /// The observation code as `c` runs it: the reversal flag folded into the last line, so that
+    /// under reversed_obs the model reads `obs_buf[i] = o[59 - i]` (the paper's variant edits the
+    /// code the model sees) and nothing else names the reversed indices.
+    static std::string observation_source(const config& c) {
+        std::string s(observation_source());
+        const std::string flag = "cfg_.reverse_observations ? o[59 - i] : o[i]";
+        if (const auto at = s.find(flag); at != std::string::npos) s.replace(at, flag.size(), c.reverse_observations ? "o[59 - i]" : "o[i]");
+        return s;
     }
 
     ant(const config& c, const task_spec&) : cfg_(c), world_(c.physics) { build(); }

@@ -157,4 +157,34 @@ rollout_stats evaluate_policy(E& env, const act_fn& act, F* features, const Eige
     return r;
 }
 
+/// Table 1's metric for a policy that is not trained in the environment (random, BC), measured
+/// as for a trained one: `act` runs `steps` control steps in every world of `env` from a reset,
+/// with the worlds resetting as in training, and the task's per-step success (step_success, the
+/// reference's definition) is averaged over the final success_window_steps steps, as PPO's
+/// training report does for its final steps.
+template <class E>
+double window_success(E& env, const act_fn& act, std::int64_t steps) {
+    static_assert(check_environment<E>());
+    const task_spec& spec = env.spec();
+    const int n = env.num_envs();
+    Eigen::MatrixXf obs = env.reset();
+    Eigen::MatrixXf actions(spec.act_dim, n);
+    std::vector<double> window;
+    window.reserve(static_cast<std::size_t>(success_window_steps));
+    for (std::int64_t t = 0; t < steps; ++t) {
+        act(obs, actions);
+        const step_batch& b = env.step(actions);
+        if (t >= steps - success_window_steps) window.push_back(step_success(spec, b));
+        obs = b.obs;
+    }
+    double s = 0;
+    int k = 0;
+    for (double v : window)
+        if (std::isfinite(v)) {
+            s += v;
+            ++k;
+        }
+    return k ? s / k : std::numeric_limits<double>::quiet_NaN();
+}
+
 } // namespace elemental

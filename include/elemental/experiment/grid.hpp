@@ -53,7 +53,8 @@ struct table_row {
     bool input_unread_offline = false; ///< removes an input the offline engineer does not read
 };
 
-/// The rows of Table 1 in the paper's order.
+/// The rows of Table 1 in the paper's order, with one row of ours after ELEMENTAL: the IRL noise
+/// floor (irl_options::noise_floor), an addition measured as its own row.
 inline const std::vector<table_row>& table_rows() {
     static const std::vector<table_row> rows = {
         {"random", "Random (LB)", "random", json::object(), "visual", false, false, false},
@@ -61,6 +62,7 @@ inline const std::vector<table_row>& table_rows() {
         {"irl", "IRL", "irl", json::object(), "visual", false, true, false},
         {"eureka", "EUREKA", "eureka", json::object(), "visual", true, true, false},
         {"elemental", "ELEMENTAL (Ours)", "elemental", json::object(), "visual", true, true, false},
+        {"noise_floor", "ELEMENTAL + noise floor", "elemental", json{{"irl_noise_floor", true}}, "visual", true, true, false},
         {"no_reflection", "w/o Self-Reflection", "elemental", json{{"reflection", false}}, "visual", true, true, false},
         {"no_grad_norm", "w/o Gradient Normalization", "elemental", json{{"normalize_gradient", false}}, "visual", true, true, false},
         {"no_weight_norm", "w/o Weight Normalization", "elemental", json{{"normalize_weights", false}}, "visual", true, true, false},
@@ -113,10 +115,12 @@ struct table_budget {
           }
         })");
     }
-    /// The paper's hyperparameter table: 3 iterations, 3 samples, m = 5, k = 500.
+    /// The paper's hyperparameter table: 3 iterations, 3 samples, m = 5, k = 500, and its policy
+    /// network for every task: fully connected [32, 32] with ReLU.
     static json paper_spec() {
         return json::parse(R"({
           "loop": {"iterations": 3, "samples": 3, "irl_iterations": 5, "policy_epochs": 500},
+          "ppo": {"hidden": [32, 32], "activation": "relu"},
           "tasks": {"ant": {"loop": {"train_envs": 128, "eval_envs": 32}}}
         })");
     }
@@ -227,12 +231,19 @@ struct cell_result {
     std::string task, variant = "original", row;
     std::uint64_t seed = 0;
     state status = state::missing;
-    double success = NAN, episode_length = NAN, reward_correlation = NAN, wall_seconds = NAN;
+    /// Table 1's number, the paper's: the task's per-step success averaged over the final 100
+    /// steps of training (for random and BC, of as many steps of their untrained policy).
+    double success = NAN;
+    /// The evaluation rollouts' success of the final (selected) policy: one episode per world.
+    double eval_success = NAN;
+    double episode_length = NAN, reward_correlation = NAN, wall_seconds = NAN;
     double demo_success = NAN; ///< the demonstrations' own success (what the methods learn from)
     std::int64_t env_steps = 0;
     std::string backend = "none";
     bool language_model = false;
     std::vector<double> exec_rate, exec_rate_first_try;
+    bool noise_floor = false;   ///< its IRL update had the noise floor (loop.irl_noise_floor)
+    bool prompt_layout = false; ///< its prompts carried the layout block (run.prompt_layout)
     std::string error; ///< why it failed
 };
 
@@ -259,7 +270,8 @@ inline cell_result read_cell(const std::filesystem::path& dir, cell_result c) {
         const run_summary s = run_summary::load(run_dir(dir));
         c.status = cell_result::state::done;
         if (s.best && s.best->eval) {
-            c.success = s.best->eval->success;
+            c.success = s.best->train_final_success.value_or(NAN);
+            c.eval_success = s.best->eval->success;
             c.episode_length = s.best->eval->episode_length;
             c.reward_correlation = s.best->eval->reward_correlation;
         } else {
@@ -273,6 +285,8 @@ inline cell_result read_cell(const std::filesystem::path& dir, cell_result c) {
         c.language_model = s.vlm.is_language_model;
         c.exec_rate = s.code_execution_rates(false);
         c.exec_rate_first_try = s.code_execution_rates(true);
+        c.noise_floor = s.config.is_object() && s.config.value("irl_noise_floor", false);
+        c.prompt_layout = s.prompt_layout;
     } else if (std::filesystem::exists(dir / "failed.json")) {
         c.status = cell_result::state::failed;
         const json f = read_json_file(dir / "failed.json");
@@ -298,6 +312,8 @@ struct table_data {
     bool language_model = true;           ///< false: the offline engineer wrote the model rows
     std::vector<cell_result> cells;
     double grid_wall_seconds = NAN;       ///< this invocation's wall time (NaN when unknown)
+    std::string noise_floor_rows;         ///< labels of the rows whose IRL update had the noise floor
+    bool prompt_layout = false;           ///< some cell's prompts carried the layout block
 
     /// Mean success of the demonstrations the (task, variant) cells learned from (NaN if none).
     [[nodiscard]] double demo_success(const std::string& task, const std::string& variant) const {
@@ -318,7 +334,8 @@ struct table_data {
         return nullptr;
     }
 
-    /// Over seeds: `metric` 0 success, 1 reward correlation, 2 wall seconds, 3 env steps.
+    /// Over seeds: `metric` 0 success (the paper's: final 100 training steps), 1 reward
+    /// correlation, 2 wall seconds, 3 env steps, 4 evaluation success.
     [[nodiscard]] seed_aggregate aggregate(const std::string& task, const std::string& variant, const std::string& row,
                                            int metric) const {
         seed_aggregate a;
@@ -337,7 +354,8 @@ struct table_data {
             const double x = metric == 0 ? c->success
                            : metric == 1 ? c->reward_correlation
                            : metric == 2 ? c->wall_seconds
-                                         : static_cast<double>(c->env_steps);
+                           : metric == 3 ? static_cast<double>(c->env_steps)
+                                         : c->eval_success;
             if (std::isfinite(x)) v.push_back(x);
         }
         a.n = static_cast<int>(v.size());
@@ -363,6 +381,7 @@ struct grid_options {
     std::string vlm = "offline";
     int threads = 2;
     bool plan_only = false;               ///< list the cells, run nothing
+    bool prompt_layout = false;           ///< run.prompt_layout in every cell (an addition of ours)
 };
 
 /// The row ids asked for, in table order; unknown ids throw `[elemental.config.choice]`.
@@ -381,6 +400,7 @@ inline json cell_config(const grid_cell& c, const table_row& row, const grid_opt
     q.run.vlm = o.vlm;
     q.run.method = row.method;
     q.run.demo_input = row.demo_input;
+    q.run.prompt_layout = o.prompt_layout;
     if (c.variant != "original") q.variant = c.variant;
     q.loop["threads"] = o.threads;
     q.seed = c.seed;
@@ -423,6 +443,12 @@ inline table_data collect_grid(const grid_options& o, const std::vector<grid_cel
             d.cells.push_back(read_cell(cell_dir(o.out, c.task, c.variant, c.row, c.seed), base));
         }
     }
+    for (const auto& id : d.rows) {
+        bool floor = false;
+        for (const auto& c : d.cells) floor = floor || (c.row == id && c.noise_floor);
+        if (floor) d.noise_floor_rows += (d.noise_floor_rows.empty() ? "" : ", ") + find_row(id).label;
+    }
+    for (const auto& c : d.cells) d.prompt_layout = d.prompt_layout || c.prompt_layout;
     return d;
 }
 

@@ -1,8 +1,8 @@
 #pragma once
 /// \file
 /// The paper's Algorithm 1 as a class: `maxent_irl` holds theta and the demonstrations' feature
-/// counts, takes one step from the current policy's counts (Eq. 4-6, plus the optional noise
-/// floor of irl_options), and keeps the history of its steps. No files, no environment, no
+/// counts, takes one step from the current policy's counts (Eq. 4-6; the noise floor of
+/// irl_options only when its `noise_floor` is on), and keeps the history of its steps. No files, no environment, no
 /// networks: the loop trains the policy in between and calls `step`.
 #include <elemental/irl/maxent.hpp>
 
@@ -38,8 +38,9 @@ public:
         // demonstrations is matched. One floor for all features: Eq. 5 compares raw gaps across
         // features, so the floor is on that common scale.
         floor_ = Eigen::VectorXd::Constant(
-            nf, opt.match_tolerance * (nf > 0 ? demo_step_sd.mean() : 0.0) *
-                    (opt.counts == feature_count_mode::trajectory_sum ? mean_len : 1.0));
+            nf, opt.noise_floor ? opt.match_tolerance * (nf > 0 ? demo_step_sd.mean() : 0.0) *
+                                      (opt.counts == feature_count_mode::trajectory_sum ? mean_len : 1.0)
+                                : 0.0);
     }
 
     [[nodiscard]] const irl_options& options() const noexcept { return opt_; }
@@ -51,7 +52,8 @@ public:
     [[nodiscard]] const std::vector<irl_step_record>& history() const noexcept { return history_; }
 
     /// One step from the policy's per-episode feature sums (num_features x episodes) and
-    /// lengths: Eq. 4 gradient, the noise floor when on, Eq. 5 and Eq. 6. Returns its record.
+    /// lengths: Eq. 4 gradient, the noise floor when irl_options::noise_floor, Eq. 5 and Eq. 6.
+    /// Returns its record.
     const irl_step_record& step(const Eigen::MatrixXd& policy_sums, const std::vector<int>& policy_lengths) {
         irl_step_record r;
         r.irl_step = static_cast<int>(history_.size());
@@ -61,7 +63,10 @@ public:
         r.policy_counts = feature_counts(policy_sums, policy_lengths, opt_.counts);
         r.policy_counts_stderr = feature_count_stderr(policy_sums, policy_lengths, opt_.counts);
         r.gradient = irl_gradient(demo_counts_, r.policy_counts);
-        r.applied = irl_update(theta_, significant_gradient(r.gradient, demo_stderr_, r.policy_counts_stderr, opt_.noise_z, floor_),
+        r.applied = irl_update(theta_,
+                               opt_.noise_floor
+                                   ? significant_gradient(r.gradient, demo_stderr_, r.policy_counts_stderr, opt_.noise_z, floor_)
+                                   : r.gradient,
                                opt_);
         r.theta = theta_;
         history_.push_back(std::move(r));

@@ -4,8 +4,9 @@
 /// R_theta(s) = theta . phi(s); the gradient is the difference of feature counts between the
 /// demonstrations and the current policy (Eq. 4); it is L1-normalised (Eq. 5), added with step
 /// alpha, and theta is L1-normalised again (Eq. 6). Each normalisation can be switched off for
-/// the paper's ablations. One addition (irl_options::noise_z, 0 switches it off): gradient
-/// components within sampling noise are zeroed before Eq. 5. Pure math: no physics, no networks.
+/// the paper's ablations. One addition of ours, off by default (irl_options::noise_floor):
+/// gradient components within sampling noise are zeroed before Eq. 5. Pure math: no physics, no
+/// networks.
 #include <Eigen/Core>
 
 #include <algorithm>
@@ -27,10 +28,13 @@ struct irl_options {
     bool normalize_gradient = true; ///< Eq. 5 (ablation: off)
     bool normalize_weights = true;  ///< Eq. 6 (ablation: off)
     feature_count_mode counts = feature_count_mode::trajectory_sum;
+    /// The noise floor, an addition of ours (off: the paper's Eq. 5-6 exactly). When on, the two
+    /// rules below zero gradient components before Eq. 5.
+    bool noise_floor = false;
     /// Gradient components within `noise_z` standard errors of zero (the demonstrations' and the
     /// policy's sampling error of their counts) are set to zero before Eq. 5, so that once the
     /// policy matches a feature, sampling noise is not blown up to a full-size step by the L1
-    /// normalisation (which can flip a weight's sign). 0 applies the paper's update exactly.
+    /// normalisation (which can flip a weight's sign). 0 switches this rule off.
     double noise_z = 2.0;
     /// ... and so are components smaller than `match_tolerance` times the features' mean spread
     /// over the demonstration states (per step; times the mean demonstration length for

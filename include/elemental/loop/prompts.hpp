@@ -72,6 +72,15 @@ inline std::string format_layout(const task_spec& spec) {
     return s.str();
 }
 
+/// The layout block of the initial prompt: empty unless `show` (run.prompt_layout, an addition of
+/// ours: the paper's model reads the observation code) and the task does not withhold it (a
+/// variant that permutes the observation: the code the model reads shows the permutation, and
+/// labelled index ranges would give it away).
+inline std::string layout_block(const task_spec& spec, bool show) {
+    if (!show || !spec.layout_withheld.empty()) return "";
+    return "\nObservation layout (index ranges and meaning):\n" + format_layout(spec);
+}
+
 /// Which demonstration the initial prompt describes (the paper's visual-input ablations).
 enum class demo_input { visual, none, text, random_visual };
 
@@ -94,9 +103,9 @@ inline std::string demo_sentence(const task_spec& spec, demo_input in, const std
 
 /// Text of the initial user message (the image, if any, is attached by the caller).
 inline std::string initial_user_text(const prompt_set& p, const task_spec& spec, std::string_view obs_code,
-                                     demo_input in, const std::string& text_demo) {
+                                     demo_input in, const std::string& text_demo, bool show_layout = false) {
     return fill_template(p.initial_user, {{"task_obs_code", std::string(obs_code)},
-                                          {"task_obs_layout", format_layout(spec)},
+                                          {"task_obs_layout_block", layout_block(spec, show_layout)},
                                           {"task_description", spec.description},
                                           {"demo_sentence", demo_sentence(spec, in, text_demo)}},
                          "initial_user.txt") +

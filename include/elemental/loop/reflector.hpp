@@ -42,7 +42,7 @@ public:
     [[nodiscard]] vlm::conversation opening(const draft_context& c) const {
         vlm::conversation conv;
         conv.push_back(vlm::text_message("system", fill_template(prompts_.system, {}, "system.txt")));
-        vlm::message user{"user", {vlm::text_part(initial_user_text(prompts_, *c.spec, c.observation_source, input_, c.text_demo))}};
+        vlm::message user{"user", {vlm::text_part(initial_user_text(prompts_, *c.spec, c.observation_source, input_, c.text_demo, c.show_layout))}};
         const bool image = (input_ == demo_input::visual || input_ == demo_input::random_visual) && !c.demo_image_png.empty();
         if (image) user.content.push_back(vlm::image_part(c.demo_image_png));
         conv.push_back(std::move(user));

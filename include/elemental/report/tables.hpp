@@ -124,10 +124,20 @@ inline std::string table_preamble(const table_data& d) {
     if (!d.language_model)
         s << ". **The rows marked [offline] were made by elemental's offline engineer, which is deterministic and "
              "NOT a language model**: their numbers say how the pipeline behaves with mechanically written features "
-             "(and, for EUREKA, a mechanically written reward centred on demonstration statistics, which EUREKA "
-             "itself never sees), not how a VLM would do.";
-    s << "\n- Success is the task's own metric, measured by evaluation rollouts of the final (best) policy: one "
-         "episode per evaluation world.\n";
+             "(and, for EUREKA, a mechanically written reward from the task text and layout alone: like EUREKA it "
+             "never sees the demonstrations), not how a VLM would do.";
+    s << "\n- Table 1 and Table 3 report the paper's number: the task's own success metric (the reference's per-step "
+         "definition) averaged over the final 100 steps of training of the selected policy; for Random and BC, which "
+         "train in no environment, over the final 100 of as many steps of their policy in as many worlds. The "
+         "evaluation table beside it reports deterministic evaluation rollouts of the same policy (one episode per "
+         "evaluation world).\n";
+    s << "- IRL update: " << (d.noise_floor_rows.empty() ? std::string("the paper's Eq. 5-6 in every row")
+                                                          : "the paper's Eq. 5-6, except the rows " + d.noise_floor_rows +
+                                                                " (the noise floor, an addition of ours)")
+      << ".\n";
+    s << "- Prompt: " << (d.prompt_layout ? "the paper's inputs plus the observation layout block (--prompt-layout, an addition of ours)"
+                                          : "the paper's inputs (observation code, task text, demonstration); no layout block")
+      << ".\n";
     if (std::isfinite(d.grid_wall_seconds)) s << "- Wall time of this invocation: " << tables_detail::fmt(d.grid_wall_seconds / 60.0, 1) << " min.\n";
     return s.str();
 }
@@ -147,26 +157,47 @@ inline tables_detail::text_table per_task_table(const table_data& d, std::string
     return t;
 }
 
-/// Table 1: task success, one column per task (Ant: the original variant).
-inline tables_detail::text_table table1(const table_data& d) {
-    tables_detail::text_table t = per_task_table(d, "Table 1: task success");
+/// Digits a task's success is printed with (episode lengths: 1; metres, m/s: 2).
+inline int success_digits(const std::string& task) { return task == "cartpole" || task == "ballbalance" ? 1 : 2; }
+
+/// A success table, one row per method and one column per task (Ant: the original variant);
+/// `metric` 0 (the paper's: final 100 training steps) or 4 (evaluation rollouts).
+inline tables_detail::text_table success_table(const table_data& d, std::string title, int metric) {
+    tables_detail::text_table t = per_task_table(d, std::move(title));
     bool alias = false;
     for (const auto& id : d.rows) {
         const auto& r = find_row(id);
         std::vector<std::string> row = {row_label(d, r)};
         for (const auto& task : d.tasks) {
-            const auto a = d.aggregate(task, "original", id, 0);
+            const auto a = d.aggregate(task, "original", id, metric);
             alias = alias || a.alias;
-            row.push_back(format_value(a, task == "cartpole" ? 1 : 2));
+            row.push_back(format_value(a, success_digits(task)));
         }
         t.rows.push_back(std::move(row));
     }
-    std::vector<std::string> demo = {"Demonstrations (expert)"};
-    for (const auto& task : d.tasks) demo.push_back(tables_detail::fmt(d.demo_success(task, "original"), task == "cartpole" ? 1 : 2));
-    t.rows.push_back(std::move(demo));
-    t.notes.push_back("Demonstrations: the success of the demonstrations every method learns from (rolled out from the "
-                      "task's shipped expert; mean over seeds).");
     if (alias) t.notes.push_back(alias_note());
+    return t;
+}
+
+/// Table 1 as the paper measures it: task success averaged over the final 100 training steps.
+inline tables_detail::text_table table1(const table_data& d) {
+    auto t = success_table(d, "Table 1: task success (the paper's metric: mean over the final 100 training steps)", 0);
+    t.notes.insert(t.notes.begin(),
+                   "Episode-length tasks count a step in which no episode ends as 0, as the reference does, so a policy "
+                   "that never fails reads below its episode length. The evaluation table gives the final policy's "
+                   "rollouts and the demonstrations' success.");
+    return t;
+}
+
+/// Table 1 on evaluation rollouts of the final policy, with the demonstrations' success.
+inline tables_detail::text_table table1_eval(const table_data& d) {
+    auto t = success_table(d, "Table 1 (evaluation): task success of the final policy's evaluation rollouts", 4);
+    std::vector<std::string> demo = {"Demonstrations (expert)"};
+    for (const auto& task : d.tasks) demo.push_back(tables_detail::fmt(d.demo_success(task, "original"), success_digits(task)));
+    t.rows.push_back(std::move(demo));
+    t.notes.insert(t.notes.begin(), "Deterministic actions, one episode per evaluation world. Demonstrations: the success of "
+                                    "the demonstrations every method learns from (rolled out from the task's shipped "
+                                    "expert; mean over seeds).");
     return t;
 }
 
@@ -196,7 +227,7 @@ inline tables_detail::text_table table2(const table_data& d) {
 inline std::optional<tables_detail::text_table> table3(const table_data& d) {
     if (std::find(d.tasks.begin(), d.tasks.end(), "ant") == d.tasks.end()) return std::nullopt;
     tables_detail::text_table t;
-    t.title = "Table 3: generalisation on the Ant variants (task success)";
+    t.title = "Table 3: generalisation on the Ant variants (task success: mean over the final 100 training steps)";
     t.header = {"Method"};
     for (const auto& v : ant_variants()) t.header.push_back(tables_detail::pretty_variant(v));
     bool alias = false;
@@ -213,9 +244,10 @@ inline std::optional<tables_detail::text_table> table3(const table_data& d) {
     std::vector<std::string> demo = {"Demonstrations (expert)"};
     for (const auto& v : ant_variants()) demo.push_back(tables_detail::fmt(d.demo_success("ant", v), 2));
     t.rows.push_back(std::move(demo));
-    t.notes.push_back("Demonstrations: the success of the demonstrations of each variant. A variant whose demonstrations "
-                      "do not accomplish it (an expert of another variant) cannot be learned from them: read its column "
-                      "with that row.");
+    t.notes.push_back("Demonstrations: the success of the demonstrations of each variant (evaluation rollouts of the "
+                      "expert). A variant whose demonstrations do not accomplish it (an expert of another variant) cannot "
+                      "be learned from them: read its column with that row. table3_eval.csv holds the same cells' "
+                      "evaluation success.");
     if (alias) t.notes.push_back(alias_note());
     return t;
 }
@@ -295,7 +327,7 @@ inline tables_detail::text_table cost_table(const table_data& d) {
 inline std::string tables_markdown(const table_data& d) {
     std::ostringstream s;
     s << "# elemental: the paper's tables on our tasks\n\n" << table_preamble(d) << "\n";
-    s << table1(d).markdown() << "\n" << table2(d).markdown() << "\n";
+    s << table1(d).markdown() << "\n" << table1_eval(d).markdown() << "\n" << table2(d).markdown() << "\n";
     if (auto t3 = table3(d)) s << t3->markdown() << "\n";
     if (!execution_rate_rows(d).empty()) s << execution_table(d).markdown() << "\n";
     s << cost_table(d).markdown();
@@ -366,25 +398,28 @@ inline std::string tables_html(const table_data& d) {
     std::string pre = table_preamble(d);
     for (auto at = pre.find("**"); at != std::string::npos; at = pre.find("**")) pre.erase(at, 2);  // Markdown emphasis
     h << "<div class='note'><pre style='white-space:pre-wrap;font-family:inherit'>" << report_detail::html_escape(pre) << "</pre></div>";
-    h << table1(d).html() << table2(d).html();
+    h << table1(d).html() << table1_eval(d).html() << table2(d).html();
     if (auto t3 = table3(d)) h << t3->html();
     if (!execution_rate_rows(d).empty()) h << execution_table(d).html() << execution_svg(d);
     h << cost_table(d).html() << "</body></html>\n";
     return h.str();
 }
 
-/// Writes tables.md, table1/2/3.{md,csv}, execution_rate.{md,csv,svg}, cost.md and tables.html
+/// Writes tables.md, table1/2/3.{md,csv}, table1_eval.{md,csv}, table3_eval.csv, execution_rate.{md,csv,svg}, cost.md and tables.html
 /// under `out`.
 inline void write_tables(const std::filesystem::path& out, const table_data& d) {
     write_file_atomic(out / "tables.md", tables_markdown(d));
     const std::string pre = "# elemental tables\n\n" + table_preamble(d) + "\n";
     write_file_atomic(out / "table1.md", pre + table1(d).markdown());
     write_file_atomic(out / "table1.csv", metric_csv(d, 0));
+    write_file_atomic(out / "table1_eval.md", pre + table1_eval(d).markdown());
+    write_file_atomic(out / "table1_eval.csv", metric_csv(d, 4));
     write_file_atomic(out / "table2.md", pre + table2(d).markdown());
     write_file_atomic(out / "table2.csv", metric_csv(d, 1));
     if (auto t3 = table3(d)) {
         write_file_atomic(out / "table3.md", pre + t3->markdown());
         write_file_atomic(out / "table3.csv", metric_csv(d, 0, true));
+        write_file_atomic(out / "table3_eval.csv", metric_csv(d, 4, true));
     }
     if (!execution_rate_rows(d).empty()) {
         write_file_atomic(out / "execution_rate.md", pre + execution_table(d).markdown());

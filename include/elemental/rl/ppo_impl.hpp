@@ -289,7 +289,7 @@ inline ppo_loss ppo::update_minibatch(const ppo_minibatch& mb) {
 
 /// Per-epoch sums and the window of the final 100 steps (train_report's final_* fields).
 struct ppo::epoch_accumulator {
-    static constexpr int window = 100;
+    static constexpr int window = success_window_steps;
     // this epoch
     double reward_sum = 0;
     std::int64_t reward_n = 0;
@@ -336,7 +336,7 @@ struct ppo::epoch_accumulator {
         e_head = (e_head + 1) % window;
         e_filled = std::min(e_filled + 1, window);
     }
-    void finish(train_report& rep, const task_spec& spec) const {
+    void finish(train_report& rep) const {
         double s = 0, r = 0, ls = 0;
         std::int64_t ln = 0;
         int sn = 0;
@@ -358,9 +358,9 @@ struct ppo::epoch_accumulator {
             double e = 0;
             for (int k = 0; k < e_filled; ++k) e += e_length[static_cast<std::size_t>(k)];
             rep.final_episode_length = e / e_filled;
-            if (spec.success == success_kind::episode_length) rep.final_success = rep.final_episode_length;
-            rep.note = "no episode ended in the final " + std::to_string(window) + " steps; final episode length " +
-                       "and success are the mean of the last " + std::to_string(e_filled) + " episodes";
+            // final_success keeps the reference's definition (a step where no episode ends counts 0).
+            rep.note = "no episode ended in the final " + std::to_string(window) + " steps; the final episode length " +
+                       "is the mean of the last " + std::to_string(e_filled) + " episodes";
         }
     }
 };
@@ -606,7 +606,7 @@ train_report ppo::train(E& env, const reward_fn& reward, train_budget budget) {
         if (on_epoch_) on_epoch_(s);
         if (acc.diverged) break;
     }
-    acc.finish(rep, spec);
+    acc.finish(rep);
     rep.diverged = acc.diverged;
     if (!acc.note.empty()) rep.note = acc.note + (rep.note.empty() ? "" : "; " + rep.note);
     rep.wall_seconds = std::chrono::duration<double>(clock::now() - t0).count();

@@ -33,6 +33,10 @@ struct run_settings {
     double max_cost = 0;              ///< USD; 0 = no cap
     std::string demos;                ///< a dataset directory of the user's (demo/dataset.hpp format); "" = the expert's
     std::string demo_picture;         ///< the picture of those demonstrations (PNG); "" = none
+    /// Adds the observation layout block (named index ranges, failure limits) to the model's
+    /// prompts: an addition of ours, off by default (the paper's prompt has the observation code,
+    /// the task text and the demonstration).
+    bool prompt_layout = false;
 
     static const config_fields<run_settings>& fields() {
         using C = run_settings;
@@ -47,6 +51,9 @@ struct run_settings {
             string_field<C>("demos", &C::demos, {}, "Your own demonstrations: a dataset directory (README, Demonstrations)", "demos"),
             string_field<C>("demo_picture", &C::demo_picture, {}, "A PNG picture of those demonstrations (the visual input)",
                             "demo-picture"),
+            bool_field<C>("prompt_layout", &C::prompt_layout,
+                          "Addition of ours: also give the model the observation layout block (named index ranges)",
+                          "prompt-layout"),
         };
         return f;
     }

@@ -22,6 +22,20 @@ struct method_outcome {
 /// PPO epochs one ELEMENTAL candidate spends (m x k): the budget of the single-policy methods.
 inline int candidate_epochs(const loop_config& l) { return l.irl.iterations * l.policy_epochs; }
 
+/// Control steps per world that one candidate trains (m x k epochs of the PPO horizon).
+inline std::int64_t candidate_steps_per_world(const loop_config& l, const ppo_config& p) {
+    return static_cast<std::int64_t>(candidate_epochs(l)) * p.horizon;
+}
+
+/// Table 1's number for a method that does not train in the environment (random, BC): its
+/// policy run for as many steps as one candidate trains, in as many worlds, with success
+/// averaged over the final 100 steps (eval/rollout.hpp: window_success).
+template <class W>
+double untrained_train_success(const run_session<W>& s, const act_fn& act, std::uint64_t seed) {
+    auto env = s.make_env(s.loop().train_envs, seed);
+    return window_success(*env, act, candidate_steps_per_world(s.loop(), s.ppo_settings()));
+}
+
 /// The result of a single-policy method's evaluation rollouts ("." is the run directory itself).
 inline candidate_result single_policy_result(const rollout_stats& st) {
     candidate_result c;

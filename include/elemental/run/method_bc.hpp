@@ -40,6 +40,7 @@ struct bc_method {
                          "Behaviour cloning: PPO's actor network regressed on the demonstrations' actions (MSE, Adam)."};
         candidate_result b = single_policy_result(st);
         b.final_loss = rep.epoch_loss.empty() ? 0.0 : rep.epoch_loss.back();
+        b.train_final_success = untrained_train_success(s, actf, derive_seed(s.loop().seed, run_seeds::window_env));
         o.summary.best = b;
         o.summary.env_steps = 0;  // BC learns from the demonstrations alone
         return o;

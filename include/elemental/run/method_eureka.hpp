@@ -50,8 +50,8 @@ struct eureka_method {
         const protocol_result r = loop.run();
         std::string note = "EUREKA: the model writes the reward in C++; PPO trains on it; fitness = ground-truth success.";
         if (!stack.is_language_model)
-            note += " Rewards written by the offline reward engineer (deterministic, **not a language model**), which centres "
-                    "its terms on demonstration statistics (EUREKA itself sees no demonstration).";
+            note += " Rewards written by the offline reward engineer (deterministic, **not a language model**) from the task "
+                    "text and layout alone: like EUREKA, it never sees the demonstrations.";
         method_outcome o{s.summary_head(std::string(name)), note};
         o.summary.selection = "gt_success";
         o.summary.iterations = r.iterations;

@@ -18,6 +18,8 @@ struct random_method {
         const rollout_stats st = evaluate_policy(*env, act, static_cast<raw_observation_features*>(nullptr), nullptr);
         method_outcome o{s.summary_head(std::string(name)), "Uniformly random actions in [-1, 1] (the paper's lower bound)."};
         o.summary.best = single_policy_result(st);
+        o.summary.best->train_final_success =
+            untrained_train_success(s, act, derive_seed(s.loop().seed, run_seeds::window_env));
         o.summary.best->env_steps = 0;
         o.summary.env_steps = 0;  // nothing is trained (env_steps counts training steps, as the paper's budgets)
         return o;

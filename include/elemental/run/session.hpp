@@ -43,6 +43,7 @@ inline constexpr std::uint64_t random = 0x52;     ///< the random policy's actio
 inline constexpr std::uint64_t gt = 0x6774;       ///< the ground-truth PPO run
 inline constexpr std::uint64_t bc = 0xBC;         ///< the behaviour-cloning network
 inline constexpr std::uint64_t eval_env = 2;      ///< evaluation worlds of single-policy methods
+inline constexpr std::uint64_t window_env = 0x3D; ///< training-length worlds of untrained methods (Table 1)
 } // namespace run_seeds
 
 /// The VLM stack of a session: the backend wrapped in a recorder (RUN/vlm, so a run replays),
@@ -115,8 +116,9 @@ public:
     [[nodiscard]] draft_context context(bool with_demonstration = true) const {
         draft_context ctx;
         ctx.spec = &spec_;
-        ctx.observation_source = std::string(W::observation_source());
+        ctx.observation_source = observation_source_for<W>(tcfg_);
         ctx.description = spec_.description;
+        ctx.show_layout = run_.prompt_layout;
         if (!with_demonstration) return ctx;
         ctx.demo_obs = demos_.states();
         ctx.text_demo = demo::text_demo(demos_);
@@ -187,6 +189,9 @@ public:
         s.success_name = spec_.success_name;
         s.config = lcfg_.to_json();
         s.demo_input = run_.demo_input;
+        s.prompt_layout = run_.prompt_layout && spec_.layout_withheld.empty();
+        if (run_.prompt_layout && !spec_.layout_withheld.empty())
+            s.prompt_layout_note = "--prompt-layout asked for, the layout block withheld: " + spec_.layout_withheld;
         s.demo_success = demos_.stats().mean_success;
         s.demo_episode_length = demos_.stats().mean_length;
         return s;

@@ -66,6 +66,10 @@ struct run_summary {
     json config = json::object();        ///< the resolved loop config (loop_config::to_json)
     std::optional<std::string> selection; ///< loop methods: how the best candidate was chosen
     std::string demo_input = "visual";
+    /// The prompts carried the observation layout block (run.prompt_layout, an addition of ours;
+    /// the paper's prompt has the observation code, the task text and the demonstration).
+    bool prompt_layout = false;
+    std::string prompt_layout_note; ///< why a requested layout block was withheld (empty: not withheld)
     double demo_success = std::numeric_limits<double>::quiet_NaN();
     double demo_episode_length = 0;
     vlm_summary vlm;
@@ -99,6 +103,7 @@ struct run_summary {
                   {"success_name", success_name},
                   {"config", config},
                   {"demo_input", demo_input},
+                  {"prompt_layout", prompt_layout},
                   {"demo_success", num_or_null(demo_success)},
                   {"demo_episode_length", demo_episode_length},
                   {"vlm", vlm.to_json()},
@@ -106,6 +111,7 @@ struct run_summary {
                   {"wall_seconds", wall_seconds},
                   {"env_steps", env_steps}};
         if (selection) j["selection"] = *selection;
+        if (!prompt_layout_note.empty()) j["prompt_layout_note"] = prompt_layout_note;
         if (iterations) {
             json a = json::array();
             for (const auto& it : *iterations) a.push_back(it.to_json());
@@ -125,6 +131,8 @@ struct run_summary {
         s.config = j.value("config", json::object());
         if (j.contains("selection") && j["selection"].is_string()) s.selection = j["selection"].get<std::string>();
         s.demo_input = j.value("demo_input", std::string("visual"));
+        s.prompt_layout = j.value("prompt_layout", false);
+        s.prompt_layout_note = j.value("prompt_layout_note", std::string());
         s.demo_success = num_from(j.value("demo_success", json()));
         s.demo_episode_length = num_from(j.value("demo_episode_length", json()));
         s.vlm = vlm_summary::from_json(j.value("vlm", json::object()));
@@ -159,11 +167,16 @@ inline std::string summary_markdown(const run_summary& s, const std::string& not
     }
     if (s.selection) md << "- selection: " << *s.selection << "\n";
     md << "- seed: " << s.seed << "\n";
+    if (s.prompt_layout) md << "- prompt: with the observation layout block (--prompt-layout)\n";
+    if (!s.prompt_layout_note.empty()) md << "- prompt: " << s.prompt_layout_note << "\n";
     if (s.best && s.best->eval) {
         const auto& e = *s.best->eval;
         if (s.best->dir != ".") md << "- best candidate: " << s.best->dir << "\n";
-        md << "- " << s.success_name << ": " << feedback_number(e.success) << " (demonstrations: " << feedback_number(s.demo_success)
-           << ")\n";
+        if (s.best->train_final_success)
+            md << "- " << s.success_name << " over the final 100 training steps (the paper's metric): "
+               << feedback_number(*s.best->train_final_success) << "\n";
+        md << "- " << s.success_name << " in evaluation rollouts: " << feedback_number(e.success)
+           << " (demonstrations: " << feedback_number(s.demo_success) << ")\n";
         if (std::isfinite(e.reward_correlation))
             md << "- reward correlation with the ground truth: " << feedback_number(e.reward_correlation) << "\n";
     } else {

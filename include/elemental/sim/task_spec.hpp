@@ -55,6 +55,9 @@ struct task_spec {
     success_kind success = success_kind::episode_length;
     std::string success_name; ///< e.g. "mean episode length"
     visual_demo_kind visual = visual_demo_kind::superimposed;
+    /// Non-empty: the layout block is never put in a prompt, even with run.prompt_layout, and this
+    /// says why (e.g. a variant that permutes the observation: the observation code shows it).
+    std::string layout_withheld;
 
     /// The field that holds index i, or nullptr.
     [[nodiscard]] const obs_field* field_of(int i) const {
@@ -91,8 +94,15 @@ struct step_batch {
     [[nodiscard]] int size() const { return static_cast<int>(done.size()); }
 };
 
-/// This step's success value as the task defines it, or NaN when the step has none (no episode
-/// ended, for episode-length tasks). Averages over steps skip NaNs.
+/// The paper's Table 1 averages a task's per-step success over the final 100 steps of training
+/// ("average task success rate of the final-100 steps during training"), as IsaacGym's
+/// observer averages `consecutive_successes` over its last 100 values.
+inline constexpr int success_window_steps = 100;
+
+/// This step's success value as the reference defines it (reference/isaacgym_tasks.md, success
+/// metric table): for mean_per_step tasks the mean over worlds of the per-step signal; for
+/// episode_length tasks the mean length of the episodes that end in this step, and 0 for a step
+/// in which no episode ends (IsaacGym's Cartpole and BallBalance: "else zeros").
 inline double step_success(const task_spec& spec, const step_batch& b) {
     if (spec.success == success_kind::mean_per_step) return static_cast<double>(b.success.mean());
     double sum = 0;
@@ -102,7 +112,7 @@ inline double step_success(const task_spec& spec, const step_batch& b) {
             sum += b.episode_length[static_cast<std::size_t>(i)];
             ++n;
         }
-    return n ? sum / n : std::numeric_limits<double>::quiet_NaN();
+    return n ? sum / n : 0.0;
 }
 
 } // namespace elemental

@@ -55,6 +55,18 @@ concept World = WorldHasSpec<W> && WorldShowsObservationSource<W> && WorldConstr
 template <class W>
 concept RenderableWorld = World<W> && requires(const W& w) { w.physics(); };
 
+/// The observation code the model reads for a World run with `c`: the World's optional
+/// `static std::string observation_source(const config&)` (a variant that changes the
+/// observation shows the code as that variant runs it, as the paper's variants edit the code the
+/// model sees), else its `observation_source()`.
+template <class W>
+std::string observation_source_for(const typename W::config& c) {
+    if constexpr (requires { { W::observation_source(c) } -> std::convertible_to<std::string>; })
+        return std::string(W::observation_source(c));
+    else
+        return std::string(W::observation_source());
+}
+
 /// One static_assert per piece, so the compiler's first error is a sentence naming the member.
 template <class W>
 constexpr bool check_world() {

@@ -238,7 +238,7 @@ public:
 
     reply_set complete(const conversation& c, int n) override {
         // The EUREKA baseline's conversations ask for a reward, not features (baselines/offline_reward.hpp).
-        if (is_reward_conversation(c)) return offline_reward_engineer(spec_, mean_, sd_).complete(c, n);
+        if (is_reward_conversation(c)) return offline_reward_engineer(spec_).complete(c, n);  // never the demonstrations
         std::string last_user, last_assistant;
         for (const auto& m : c) {
             if (m.role == "user") last_user = joined_text(m);

@@ -6,15 +6,19 @@
 /// backend (vlm/offline.hpp) hands a conversation to this engineer when its system message shows
 /// the reward contract, so `elemental run --method eureka` runs with no network.
 ///
-/// What it knows: the task's declared observation layout and the demonstration statistics it
-/// was built with (the same as the offline feature engineer). EUREKA itself sees no
-/// demonstration; a language model brings its reading of the task text instead, which this
-/// engineer cannot do, so it centres its terms on the demonstration. Tables label such rows.
+/// What it knows: what EUREKA gets and nothing else: the task text and the observation code, for
+/// which this engineer (which cannot read code) takes the task's declared layout as its stand-in
+/// (field names, index ranges, units, failure limits). It never sees a demonstration: changing the
+/// demonstrations changes no byte of its rewards (tests/baselines_test.cpp). Its reading of the
+/// task text is one documented rule: a text that asks to move "forward" or "backward" (Ant) gets a
+/// linear term along the field whose meaning names "x forward", with that sign; every other
+/// quantity gets a bounded closeness to the middle of its failure limits (zero when it has none),
+/// scaled by half the distance between the limits, or by 1 in the field's own unit. Tables label
+/// such rows as not made by a language model.
 ///
 /// - draft, sample k: one family of bounded components, as the feature engineer's families
-///   (0: 1/(1+|z|) per index, centred on zero where the demonstration keeps a quantity near zero;
-///   1: exp(-z^2/2) per index plus a clipped linear term along the demonstration's direction for
-///   quantities it holds away from zero; 2: 1/(1+z^2) per index), wide fields (joint vectors,
+///   (0: 1/(1+|z|) per index; 1: exp(-z^2/2) per index; 2: 1/(1+z^2) per index; the direction
+///   the text asks for is a clipped linear term in every family), wide fields (joint vectors,
 ///   sensors) aggregated into one term. The reward's weights follow a *fixed rule*, not
 ///   learning: every component gets 1/K.
 /// - reflect (EUREKA's reward reflection: component values along training, success): sample k
@@ -28,8 +32,6 @@
 /// rebuilds what was written before.
 #include <elemental/sim/task_spec.hpp>
 #include <elemental/vlm/message.hpp>
-
-#include <Eigen/Core>
 
 #include <algorithm>
 #include <cmath>
@@ -190,12 +192,8 @@ inline parsed_reward_feedback parse_reward_feedback(const std::string& text) {
 /// The offline reward engineer (see the file comment).
 class offline_reward_engineer {
 public:
-    /// `mean` and `sd`: per-index statistics of the demonstration states (obs_dim each).
-    offline_reward_engineer(task_spec spec, Eigen::VectorXd mean, Eigen::VectorXd sd)
-        : spec_(std::move(spec)), mean_(std::move(mean)), sd_(std::move(sd)) {
-        if (mean_.size() != spec_.obs_dim) mean_.setZero(spec_.obs_dim);
-        if (sd_.size() != spec_.obs_dim) sd_.setOnes(spec_.obs_dim);
-    }
+    /// Only the task: its text and its layout (no demonstration, by construction).
+    explicit offline_reward_engineer(task_spec spec) : spec_(std::move(spec)) {}
 
     /// n replies to a reward conversation: drafts, or reflections on the last assistant reply.
     [[nodiscard]] reply_set complete(const conversation& c, int n) const {
@@ -236,31 +234,24 @@ public:
             }
             for (int i = field.begin; i < field.end; ++i) {
                 const std::string base = width > 1 ? field.name + "_" + std::to_string(i - field.begin) : field.name;
-                if (family == 0) {
-                    offline_reward_term t{base + (directional(i) ? "_closeness" : "_smallness"), F::laplace, 1.0f, {}, {}, {}};
-                    add_index(t, i);
-                    ts.push_back(std::move(t));
-                } else if (family == 1) {
-                    offline_reward_term t{base + "_closeness", F::gaussian, 1.0f, {}, {}, {}};
-                    add_index(t, i);
-                    ts.push_back(std::move(t));
-                    if (directional(i)) {
-                        offline_reward_term l{base + "_progress", F::linear, 1.0f, {}, {}, {}};
-                        add_index(l, i);
-                        ts.push_back(std::move(l));
-                    }
-                } else {
-                    offline_reward_term t{base + "_closeness", F::cauchy, 1.0f, {}, {}, {}};
-                    add_index(t, i);
-                    ts.push_back(std::move(t));
+                if (direction(i) != 0) {
+                    offline_reward_term l{base + "_progress", F::linear, 1.0f, {}, {}, {}};
+                    add_index(l, i);
+                    ts.push_back(std::move(l));
+                    continue;
                 }
+                const F kind = family == 0 ? F::laplace : family == 1 ? F::gaussian : F::cauchy;
+                offline_reward_term t{base + (family == 0 ? "_smallness" : "_closeness"), kind, 1.0f, {}, {}, {}};
+                add_index(t, i);
+                ts.push_back(std::move(t));
             }
         }
         if (ts.size() > 63) ts.resize(63);  // the reward row plus 63 terms fit the module's 64 outputs
         equal_weights(ts);
         prose = "Offline reward engineer (deterministic, not a language model), draft family " + std::to_string(family) +
-                ": one bounded component per observation quantity, centred on the demonstration's statistics, "
-                "weighted equally (a fixed rule, not learned).\n";
+                ": one bounded component per observation quantity (the direction the task text asks for as a "
+                "linear term; the rest centred between their failure limits, or on zero), weighted equally (a fixed "
+                "rule, not learned). No demonstration is read.\n";
         return ts;
     }
 
@@ -332,27 +323,30 @@ public:
     }
 
 private:
-    bool directional(int i) const { return std::abs(mean_(i)) > std::max(sd_(i), 1e-3); }
+    /// +1 / -1 when the task text asks to move forward / backward and index i is the x component
+    /// of a field whose meaning names "x forward"; 0 otherwise.
+    int direction(int i) const {
+        const std::string& text = spec_.description;
+        const int sign = text.find("backward") != std::string::npos ? -1 : text.find("forward") != std::string::npos ? 1 : 0;
+        if (sign == 0) return 0;
+        const obs_field* f = spec_.field_of(i);
+        return f && i == f->begin && f->meaning.find("x forward") != std::string::npos ? sign : 0;
+    }
 
-    /// Centre and scale of index i for t's form (as the feature engineer's: demo mean, or zero
-    /// for quantities the demonstration keeps near zero; one or two demo sd, floored).
+    /// Centre and scale of index i for t's form: a linear term along the direction asked for
+    /// (scale 1 in the field's unit, signed); a closeness centred between the field's failure
+    /// limits with half their distance as the scale, or on zero with scale 1.
     void add_index(offline_reward_term& t, int i) const {
-        using F = offline_reward_term::form;
         t.index.push_back(i);
-        const double m = mean_(i), sd = sd_(i);
-        if (t.kind == F::linear) {
+        if (t.kind == offline_reward_term::form::linear) {
             t.center.push_back(0.0f);
-            t.scale.push_back(static_cast<float>((m < 0 ? -1.0 : 1.0) * std::max(std::abs(m), 1e-3)));
+            t.scale.push_back(static_cast<float>(direction(i) < 0 ? -1.0 : 1.0));
             return;
         }
-        const double floor = std::max(0.05 * (1.0 + std::abs(m)), 1e-3);
-        if (t.kind == F::laplace) {
-            t.center.push_back(directional(i) ? static_cast<float>(m) : 0.0f);
-            t.scale.push_back(static_cast<float>(std::max(sd, floor)));
-            return;
-        }
-        t.center.push_back(static_cast<float>(m));
-        t.scale.push_back(static_cast<float>(std::max(2.0 * sd, floor)));
+        const obs_field* f = spec_.field_of(i);
+        const bool limited = f && std::isfinite(f->fail_below) && std::isfinite(f->fail_above);
+        t.center.push_back(limited ? static_cast<float>(0.5 * (f->fail_below + f->fail_above)) : 0.0f);
+        t.scale.push_back(limited ? static_cast<float>(std::max(0.5 * (f->fail_above - f->fail_below), 1e-3)) : 1.0f);
     }
 
     static int previous_family(const std::vector<offline_reward_term>& ts) {
@@ -395,7 +389,6 @@ private:
     }
 
     task_spec spec_;
-    Eigen::VectorXd mean_, sd_;
 };
 
 } // namespace elemental::vlm
