@@ -1,4 +1,6 @@
 // The loop's bookkeeping and the IRL direction on the toy problem of toy_problem.hpp.
+#include <elemental/rl/ppo.hpp>
+
 #include "toy_problem.hpp"
 
 #include <doctest/doctest.h>
@@ -120,4 +122,34 @@ TEST_CASE("Table 1's metric: per-step success over the final 100 steps, a step w
     b.done = {1, 0, 1};
     b.episode_length = {10, 99, 20};
     CHECK(step_success(spec, b) == doctest::Approx(15.0));
+}
+
+namespace {
+/// The toy world, counting its resets.
+struct counting_env : toy::point_env {
+    using toy::point_env::point_env;
+    int resets = 0;
+    const Eigen::MatrixXf& reset() {
+        ++resets;
+        return toy::point_env::reset();
+    }
+};
+} // namespace
+
+TEST_CASE("PPO continues the episodes of its previous call when asked (one candidate = one training run)") {
+    counting_env env(8);
+    ppo_config cfg;
+    cfg.hidden = {8};
+    cfg.horizon = 7;  // 2 epochs = 14 steps: the 20-step episodes run on across calls
+    cfg.minibatch_size = 8;
+    ppo p(1, 1, cfg, 5);
+    const reward_fn r = [](const step_batch& b, Eigen::VectorXf& out) { out = b.reward; };
+    p.train(env, r, train_budget{2});
+    CHECK(env.resets == 1);
+    const train_report cont = p.train(env, r, train_budget{2, true});
+    CHECK(env.resets == 1);  // no reset: the worlds went on from step 14
+    // Steps 15..28 of the episodes: one ends at step 20 in every world.
+    CHECK(cont.final_episode_length == doctest::Approx(20.0));
+    p.train(env, r, train_budget{2});
+    CHECK(env.resets == 2);  // the default starts from a reset
 }

@@ -27,7 +27,7 @@ struct table_cli {
     std::string tasks = "cartpole,ant", methods = "all", budget = "small", out = "runs/table", vlm = "offline";
     int seeds = 3, threads = 2;
     std::uint64_t first_seed = 42;
-    bool plan_only = false, prompt_layout = false;
+    bool plan_only = false, prompt_layout = false, collect_only = false;
 };
 
 /// "all, or comma-separated rows: random, bc, ..." from the grid's own row table.
@@ -49,6 +49,8 @@ inline void register_table(CLI::App& app) {
     cmd->add_option("--vlm", o->vlm, "offline (default) | openai | openai:MODEL | replay:DIR")->capture_default_str();
     cmd->add_option("-j,--threads", o->threads, "Environment threads per run")->capture_default_str();
     cmd->add_flag("--plan", o->plan_only, "List the cells that would run, run nothing");
+    cmd->add_flag("--collect", o->collect_only,
+                  "Run nothing: write the tables from the cells finished so far (unfinished cells read '-')");
     cmd->add_flag("--prompt-layout", o->prompt_layout,
                   "Addition of ours: give the model the observation layout block in every cell (stated in the tables)");
     cmd->callback([o] {
@@ -64,10 +66,10 @@ inline void register_table(CLI::App& app) {
         g.out = o->out;
         g.vlm = o->vlm;
         g.threads = o->threads;
-        g.plan_only = o->plan_only;
+        g.plan_only = o->plan_only || o->collect_only;
         g.prompt_layout = o->prompt_layout;
         const grid_outcome r = run_grid<cli_tasks>(g, std::cerr);
-        if (g.plan_only) return;
+        if (o->plan_only) return;
         table_data d = collect_grid(g, r.cells);
         d.grid_wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         write_tables(g.out, d);

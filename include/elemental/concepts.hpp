@@ -83,6 +83,10 @@ using reward_fn = std::function<void(const step_batch&, Eigen::VectorXf& out)>;
 /// How long to train: PPO epochs (one epoch = horizon x N steps, then the update).
 struct train_budget {
     int epochs = 100;
+    /// Keep the worlds' episodes running from the previous `train` call on the same environment
+    /// instead of resetting them: one candidate's m calls of k epochs are then one training run,
+    /// as the paper's "final-100 steps during training" reads (an optimizer may ignore it).
+    bool continue_episodes = false;
 };
 
 /// What training reports; numerical trouble is reported here, not thrown.

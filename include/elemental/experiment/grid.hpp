@@ -103,14 +103,19 @@ struct table_budget {
     /// --seeds 1` runs in well under 45 minutes on a shared 2-core machine (README, "Tables"):
     /// the paper's 3 iterations x 3 samples and m = 5, with k = 16 PPO epochs of 256 worlds x 16
     /// steps per IRL iteration (80 epochs, 0.33M steps per candidate; PPO on the ground truth
-    /// reaches 499 on Cartpole with that for seeds 42-44).
+    /// reaches 499 on Cartpole with that for seeds 42-44), and the paper's policy network,
+    /// [32, 32] ReLU. Ant: 2 iterations x 2 samples, m = 3, k = 200 epochs of 128 worlds x 16
+    /// steps (1.23M steps per candidate): the least at which PPO on the ground truth, given one
+    /// candidate's budget, walks (measured: 1.77 m/s over its final 100 training steps with
+    /// [32, 32] ReLU, 2.25 with the task config's [128, 64, 32] ELU; README, "Ant").
     static json small_spec() {
         return json::parse(R"({
           "loop": {"iterations": 3, "samples": 3, "irl_iterations": 5, "policy_epochs": 16,
                    "train_envs": 256, "eval_envs": 32},
+          "ppo": {"hidden": [32, 32], "activation": "relu"},
           "bc": {"epochs": 200},
           "tasks": {
-            "ant": {"loop": {"iterations": 2, "samples": 2, "irl_iterations": 3, "policy_epochs": 30,
+            "ant": {"loop": {"iterations": 2, "samples": 2, "irl_iterations": 3, "policy_epochs": 200,
                              "train_envs": 128, "eval_envs": 16}}
           }
         })");

@@ -315,7 +315,8 @@ private:
         std::int64_t steps = 0;
         for (int m = 0; m < cfg_.irl.iterations; ++m) {
             probe.begin_step();
-            last_report = opt.train(*train_env, learned, train_budget{cfg_.policy_epochs});
+            // One training run per candidate: the worlds' episodes continue across IRL steps.
+            last_report = opt.train(*train_env, learned, train_budget{cfg_.policy_epochs, m > 0});
             steps += last_report.env_steps;
             Eigen::MatrixXd pol_sums;
             std::vector<int> pol_len;

@@ -570,7 +570,10 @@ train_report ppo::train(E& env, const reward_fn& reward, train_budget budget) {
     const std::int64_t steps_per_epoch = static_cast<std::int64_t>(cfg_.horizon) * n_;
     train_report rep;
     epoch_accumulator acc;
-    const Eigen::MatrixXf* obs = &env.reset();
+    // Continue the episodes of the previous call on this environment, or start from a reset.
+    const bool carry = budget.continue_episodes && carry_env_ == static_cast<const void*>(&env) &&
+                       carry_obs_.rows() == obs_dim_ && carry_obs_.cols() == env.num_envs();
+    const Eigen::MatrixXf* obs = carry ? &carry_obs_ : &env.reset();
     constexpr double nan = std::numeric_limits<double>::quiet_NaN();
     for (int epoch = 1; epoch <= budget.epochs; ++epoch) {
         const auto te = clock::now();
@@ -607,6 +610,8 @@ train_report ppo::train(E& env, const reward_fn& reward, train_budget budget) {
         if (acc.diverged) break;
     }
     acc.finish(rep);
+    if (obs != &carry_obs_) carry_obs_ = *obs;
+    carry_env_ = &env;
     rep.diverged = acc.diverged;
     if (!acc.note.empty()) rep.note = acc.note + (rep.note.empty() ? "" : "; " + rep.note);
     rep.wall_seconds = std::chrono::duration<double>(clock::now() - t0).count();
