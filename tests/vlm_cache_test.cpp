@@ -47,7 +47,7 @@ public:
     explicit counting_backend(int* calls, double temperature = 1.0) : calls_(calls), temperature_(temperature) {}
     reply_set complete(const conversation&, int n) override {
         reply_set r;
-        for (int i = 0; i < n; ++i) r.choices.push_back({"call " + std::to_string(*calls_) + " choice " + std::to_string(i), "stop"});
+        for (int i = 0; i < n; ++i) r.choices.push_back({"call " + std::to_string(*calls_) + " choice " + std::to_string(i), "stop", {}, {}});
         r.used = {10, 20, 0.5, true};
         ++*calls_;
         return r;

@@ -139,7 +139,7 @@ public:
     explicit fixed_backend(std::string tag) : tag_(std::move(tag)) {}
     reply_set complete(const conversation&, int n) override {
         reply_set r;
-        r.choices.assign(static_cast<std::size_t>(n), completion{tag_, "stop"});
+        r.choices.assign(static_cast<std::size_t>(n), completion{tag_, "stop", {}, {}});
         return r;
     }
     std::string name() const override { return "fixed:" + tag_; }

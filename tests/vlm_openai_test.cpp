@@ -365,48 +365,110 @@ TEST_CASE("a transport error (nothing listening): retried, then a clear error") 
     CHECK(h.sleeps.size() == 2);
 }
 
-TEST_CASE("malformed and truncated JSON: a clear error with the status, not retried") {
+TEST_CASE("malformed and truncated JSON: retried (asking again may mend it), then a clear error with the status") {
     fake_openai_server server([](const auto&, httplib::Response& res, int) {
         res.set_content(R"({"id":"x","choices":[{"index":0,"message":{"role":"assistant","content":"void compute_fe)",
                         "application/json");
     });
     harness h;
-    openai_backend b(h.options(server.base_url()));
+    auto o = h.options(server.base_url());
+    o.retry.max_attempts = 3;
+    openai_backend b(o);
     const std::string what = expect_vlm_error([&] { b.complete(demo_conversation(), 1); }, "elemental.vlm.malformed_reply");
     CHECK(contains(what, "HTTP 200"));
     CHECK(contains(what, "not valid JSON"));
-    CHECK(server.request_count() == 1);
+    CHECK(contains(what, "3 attempts"));
+    CHECK(server.request_count() == 3);
+    CHECK(h.sleeps.size() == 2);
 }
 
-TEST_CASE("200 replies without usable choices: missing, empty, filtered, refused, an error object") {
-    struct fault {
-        std::string body, tag, phrase;
-    };
-    const std::vector<fault> faults = {
-        {R"({"id":"x","object":"chat.completion"})", "elemental.vlm.missing_choices", "no choices"},
-        {R"({"choices":[]})", "elemental.vlm.missing_choices", "no choices"},
-        {R"({"choices":[{"index":0,"message":{"role":"assistant","content":""},"finish_reason":"length"}]})",
-         "elemental.vlm.empty_content", "max_tokens is too small"},
-        {R"({"choices":[{"index":0,"message":{"role":"assistant","content":null},"finish_reason":"stop"}]})",
-         "elemental.vlm.empty_content", "empty content"},
-        {R"({"choices":[{"index":0,"message":{"role":"assistant","content":"partial"},"finish_reason":"content_filter"}]})",
-         "elemental.vlm.content_filter", "content filter"},
-        {R"({"choices":[{"index":0,"message":{"role":"assistant","content":null,"refusal":"I can't help with that."},"finish_reason":"stop"}]})",
-         "elemental.vlm.refusal", "I can't help with that."},
-        {R"({"error":{"message":"model is loading","type":"server_error"}})", "elemental.vlm.server_error", "model is loading"},
-        {R"([1,2,3])", "elemental.vlm.malformed_reply", "not an object"},
-        {R"({"choices":[{"index":0,"text":"legacy"}]})", "elemental.vlm.malformed_reply", "no message object"},
-    };
-    for (const auto& f : faults) {
-        CAPTURE(f.body);
-        fake_openai_server server([&](const auto&, httplib::Response& res, int) { res.set_content(f.body, "application/json"); });
+TEST_CASE("a 200 that is not a reply (an error object, not an object) is retried; a good reply then ends the call") {
+    for (const std::string bad : {std::string(R"({"error":{"message":"model is loading","type":"server_error"}})"), std::string("[1,2,3]")}) {
+        CAPTURE(bad);
+        fake_openai_server server([&](const auto&, httplib::Response& res, int i) {
+            res.set_content(i == 0 ? bad : chat_reply({"void compute_feature"}), "application/json");
+        });
         harness h;
         openai_backend b(h.options(server.base_url()));
-        const std::string what = expect_vlm_error([&] { b.complete(demo_conversation(), 1); }, f.tag);
-        CHECK(contains(what, f.phrase));
-        CHECK(contains(what, "HTTP 200"));
-        CHECK(server.request_count() == 1);
+        const reply_set r = b.complete(demo_conversation(), 1);
+        REQUIRE(r.choices.size() == 1);
+        CHECK(r.choices[0].usable());
+        CHECK(r.choices[0].text == "void compute_feature");
+        CHECK(server.request_count() == 2);
+        CHECK(h.sleeps.size() == 1);
     }
+}
+
+TEST_CASE("a choice without a usable reply fails only its sample; the other choices of the call are used") {
+    // One call for n = 6: a good choice beside one filtered, one cut off at max_tokens, one
+    // empty, one refused and one without a message. Before, the first bad choice threw and the
+    // whole call (all six samples) was lost.
+    const std::string body = R"({"choices":[
+        {"index":0,"message":{"role":"assistant","content":"GOOD"},"finish_reason":"stop"},
+        {"index":1,"message":{"role":"assistant","content":"partial"},"finish_reason":"content_filter"},
+        {"index":2,"message":{"role":"assistant","content":"```cpp\nvoid compute_feature(const float* obs_buf, elemental::Features& f) {\n  f(\"a\") ="},"finish_reason":"length"},
+        {"index":3,"message":{"role":"assistant","content":null},"finish_reason":"stop"},
+        {"index":4,"message":{"role":"assistant","content":null,"refusal":"I can't help with that."},"finish_reason":"stop"},
+        {"index":5,"text":"legacy"}],
+        "usage":{"prompt_tokens":10,"completion_tokens":20}})";
+    fake_openai_server server([&](const auto&, httplib::Response& res, int) { res.set_content(body, "application/json"); });
+    harness h;
+    auto o = h.options(server.base_url());
+    o.max_tokens = 300;
+    openai_backend b(o);
+    const reply_set r = b.complete(demo_conversation(), 6);
+    CHECK(server.request_count() == 1);
+    REQUIRE(r.choices.size() == 6);
+    CHECK(r.choices[0].usable());
+    CHECK(r.choices[0].text == "GOOD");
+    const std::vector<std::string> tags = {"", choice_faults::content_filter, choice_faults::length, choice_faults::empty_content,
+                                           choice_faults::refusal, choice_faults::malformed_choice};
+    for (std::size_t i = 1; i < 6; ++i) {
+        CAPTURE(i);
+        CHECK_FALSE(r.choices[i].usable());
+        CHECK(r.choices[i].fault == tags[i]);
+    }
+    CHECK(contains(r.choices[1].fault_text, "content filter"));
+    CHECK(contains(r.choices[2].fault_text, "max_tokens = 300"));
+    CHECK(contains(r.choices[2].text, "compute_feature"));  // what the model did send is kept
+    CHECK(contains(r.choices[4].fault_text, "I can't help with that."));
+    CHECK(r.used.prompt_tokens == 10);
+    // As a reply string (what a loop gets), the fault reads back with the model's own text.
+    const std::string s = reply_string(r.choices[2]);
+    const auto f = parse_faulty_reply(s);
+    REQUIRE(f.has_value());
+    CHECK(f->tag == choice_faults::length);
+    CHECK(f->model_text == r.choices[2].text);
+    CHECK_FALSE(parse_faulty_reply(reply_string(r.choices[0])).has_value());
+    h.check_logs_clean();
+}
+
+TEST_CASE("no choices at all (\"choices\": [] or none): one failed sample per sample asked for, one request") {
+    for (const std::string body : {std::string(R"({"choices":[]})"), std::string(R"({"id":"x","object":"chat.completion"})")}) {
+        CAPTURE(body);
+        fake_openai_server server([&](const auto&, httplib::Response& res, int) { res.set_content(body, "application/json"); });
+        harness h;
+        openai_backend b(h.options(server.base_url()));
+        const reply_set r = b.complete(demo_conversation(), 3);
+        CHECK(server.request_count() == 1);
+        REQUIRE(r.choices.size() == 3);
+        for (const auto& c : r.choices) {
+            CHECK(c.fault == choice_faults::missing_choices);
+            CHECK(contains(c.fault_text, "no choices"));
+        }
+        CHECK(b.n_support() == "unknown");  // an empty reply says nothing about n
+    }
+}
+
+TEST_CASE("an HTML page at 200 is not retried: a wrong base_url does not mend by waiting") {
+    fake_openai_server server([](const auto&, httplib::Response& res, int) {
+        res.set_content("<!DOCTYPE html><html><body>LM Studio</body></html>", "text/html");
+    });
+    harness h;
+    openai_backend b(h.options(server.base_url()));
+    const std::string what = expect_vlm_error([&] { b.complete(demo_conversation(), 1); }, "elemental.vlm.malformed_reply");
+    CHECK(contains(what, "HTML"));
+    CHECK(server.request_count() == 1);
 }
 
 TEST_CASE("401: not retried, says what to check, and the key never appears even when echoed") {

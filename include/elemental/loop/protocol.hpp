@@ -12,6 +12,7 @@
 #include <elemental/loop/results.hpp>
 #include <elemental/util/error.hpp>
 #include <elemental/util/run_dir.hpp>
+#include <elemental/vlm/message.hpp>
 
 #include <functional>
 #include <optional>
@@ -67,6 +68,24 @@ std::vector<std::string> replies_for(const run_dir& dir, Reflector& reflector, c
     return v;
 }
 
+/// The diagnostic for a reply that carries a faulty choice (vlm/message.hpp, `reply_string`):
+/// what happened, in words for the re-prompt.
+inline std::string faulty_reply_diagnostic(const vlm::faulty_reply& f) {
+    namespace cf = vlm::choice_faults;
+    std::string what;
+    if (f.tag == cf::length)
+        what = "the reply was cut off at the token limit before its code was complete. Give a shorter reply: the whole "
+               "function in one code block, with little prose around it";
+    else if (f.tag == cf::content_filter)
+        what = "the reply was stopped by the server's content filter before it was complete. Give the function again, "
+               "plain C++ over the observation only";
+    else if (f.tag == cf::refusal)
+        what = "the reply was a refusal, without code. The task is only to write a C++ function over the observation";
+    else
+        what = "the reply held no code (it was empty). Give the whole function in one code block";
+    return what + " (" + f.text + ")";
+}
+
 /// What `build_with_repairs` gives: the built object (or nothing when every attempt failed),
 /// the reply and source of the last attempt, and every attempt's record.
 template <class T>
@@ -79,6 +98,8 @@ struct repaired_build {
 /// Builds `reply` with `build`, re-prompting the reflector with the diagnostic (formatted by
 /// its own prompts) up to `max_repairs` times; every attempt's reply, source and diagnostic is
 /// written under `cdir` and a recorded next attempt is read back instead of asked for again.
+/// A reply that carries a faulty choice (empty, filtered, cut off, refused: vlm/message.hpp) is
+/// a failed attempt like a compile error: it is not built, and the re-prompt says what happened.
 template <class T, class Reflector, class Build>
 repaired_build<T> build_with_repairs(const run_dir& dir, Reflector& reflector, const draft_context& ctx, Build& build,
                                      int max_repairs, const std::string& cdir, std::string reply, const log_fn& log) {
@@ -86,7 +107,14 @@ repaired_build<T> build_with_repairs(const run_dir& dir, Reflector& reflector, c
     for (int a = 0; a <= max_repairs; ++a) {
         const std::string adir = cdir + "/attempt_" + std::to_string(a);
         dir.write(adir + "/reply.txt", reply);
-        auto b = build(reply);
+        const std::optional<vlm::faulty_reply> fault = vlm::parse_faulty_reply(reply);
+        auto b = [&]() -> decltype(build(reply)) {
+            if (!fault) return build(reply);
+            decltype(build(reply)) failed{};
+            failed.tag = fault->tag;
+            failed.diagnostic = faulty_reply_diagnostic(*fault);
+            return failed;
+        }();
         dir.write(adir + "/source.cpp", b.source);
         if (b.features) {
             out.attempts.push_back({a, true, {}, {}});
@@ -104,7 +132,9 @@ repaired_build<T> build_with_repairs(const run_dir& dir, Reflector& reflector, c
             reply = dir.read(next);
             continue;
         }
-        auto fixed = reflector.reflect(ctx, reflection_context{reply, repair_text(reflector.prompts(), b.diagnostic), true}, 1);
+        // The model's own words go back as its turn (a faulty choice: without our marker line).
+        const std::string said = fault ? (fault->model_text.empty() ? std::string("(no reply)") : fault->model_text) : reply;
+        auto fixed = reflector.reflect(ctx, reflection_context{said, repair_text(reflector.prompts(), b.diagnostic), true}, 1);
         if (fixed.empty()) break;
         reply = fixed[0];
     }

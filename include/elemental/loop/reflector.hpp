@@ -53,8 +53,10 @@ private:
     std::vector<std::string> ask(const vlm::conversation& conv, int n) {
         const vlm::reply_set r = backend_->complete(conv, n);
         if (sink_) sink_(conv, r);
+        // A faulty choice (empty, filtered, cut off ...) travels as its marked text, so that it
+        // fails its own sample (build_with_repairs re-prompts it), not the others.
         std::vector<std::string> out;
-        for (const auto& ch : r.choices) out.push_back(ch.text);
+        for (const auto& ch : r.choices) out.push_back(vlm::reply_string(ch));
         return out;
     }
 

@@ -14,7 +14,10 @@ namespace elemental::vlm {
 /// A source of n sampled replies to a conversation.
 ///
 /// `complete` returns exactly `n` choices or throws `elemental::vlm_error` with a tag
-/// `[elemental.vlm.*]`; it never returns a partial set silently.
+/// `[elemental.vlm.*]`; it never returns a partial set silently. A choice that holds no usable
+/// reply (empty, filtered, cut off ...) is returned with its `fault` set rather than failing
+/// the call: it fails its own sample only. A backend throws only for what fails the whole call
+/// on every attempt, or what no retry can mend (a rejected key, an exhausted quota).
 class backend {
 public:
     virtual ~backend() = default;

@@ -69,7 +69,14 @@ inline std::string request_hash(const nlohmann::json& canonical) { return sha256
 /// A reply set as stored.
 inline nlohmann::json reply_to_json(const reply_set& r, const std::string& backend_name) {
     nlohmann::json ch = nlohmann::json::array();
-    for (const auto& c : r.choices) ch.push_back({{"text", c.text}, {"finish_reason", c.finish_reason}});
+    for (const auto& c : r.choices) {
+        nlohmann::json one = {{"text", c.text}, {"finish_reason", c.finish_reason}};
+        if (!c.usable()) {  // a faulty choice replays as the same failed sample
+            one["fault"] = c.fault;
+            one["fault_text"] = c.fault_text;
+        }
+        ch.push_back(std::move(one));
+    }
     return {{"backend", backend_name},
             {"choices", std::move(ch)},
             {"usage", {{"prompt_tokens", r.used.prompt_tokens}, {"completion_tokens", r.used.completion_tokens},
@@ -84,7 +91,8 @@ inline reply_set reply_from_json(const nlohmann::json& j, const std::string& whe
     for (const auto& c : j.at("choices")) {
         if (!c.is_object() || !c.contains("text") || !c.at("text").is_string())
             throw io_error("elemental.io.format", where + ": a recorded choice needs a \"text\" string");
-        r.choices.push_back({c.at("text").get<std::string>(), c.value("finish_reason", "")});
+        r.choices.push_back({c.at("text").get<std::string>(), c.value("finish_reason", ""), c.value("fault", ""),
+                             c.value("fault_text", "")});
     }
     return r;
 }

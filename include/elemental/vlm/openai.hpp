@@ -16,8 +16,14 @@
 /// - Faults: see retry.hpp for what is retried and how long it waits; every failure is a
 ///   `vlm_error` tagged `[elemental.vlm.<what>]` with the HTTP status and the server's own
 ///   message: `http_<status>`, `quota`, `timeout`, `transport`, `tls`, `malformed_reply`,
-///   `missing_choices`, `empty_content`, `content_filter`, `refusal`, `server_error`,
-///   `reply_too_large`, `no_key`, `bad_request`, `bad_image`.
+///   `server_error`, `reply_too_large`, `no_key`, `bad_request`, `bad_image`. A 2xx reply that
+///   is not JSON (HTML excepted: a wrong base_url) or carries an error object is retried like a
+///   5xx, since asking again may mend it.
+/// - A *choice* that holds no usable reply fails only its sample: no choices at all
+///   (`"choices": []`, one failed sample per sample asked for), empty content, the content
+///   filter, a cut-off at max_tokens (`finish_reason: length`), a refusal, a choice without a
+///   message. It is returned with `completion::fault` set (message.hpp, `choice_faults`), beside
+///   the usable choices of the same call; the loop re-prompts it within its repairs.
 /// - The key: sent only in the Authorization header; never put in a name, log line, error, run
 ///   directory or recorded exchange. Every message that leaves this file passes `redact()`,
 ///   which also removes the key when a server echoes it back.
@@ -35,6 +41,7 @@
 
 #include <curl/curl.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cctype>
 #include <cstdlib>
@@ -250,6 +257,15 @@ struct n_refused {
     std::string message;
 };
 
+/// Thrown inside the backend for a 2xx reply that cannot be read as a whole (not JSON, not an
+/// object, an error object instead of choices); `retryable` when asking again may mend it (a
+/// truncated body, a model still loading), not for an HTML page (a wrong base_url). Never escapes:
+/// `request` retries it or turns it into a vlm_error.
+struct bad_reply {
+    std::string tag, message;
+    bool retryable = true;
+};
+
 } // namespace detail
 
 /// The OpenAI-compatible backend. `complete` is safe to call from several threads.
@@ -294,7 +310,12 @@ public:
                 continue;
             }
             ++requests;
-            if (probing_single) {
+            const bool none_sent = !one.choices.empty() && std::all_of(one.choices.begin(), one.choices.end(), [](const completion& ch) {
+                return ch.fault == choice_faults::missing_choices;
+            });
+            if (none_sent) {
+                // Says nothing about n: keep what was learned.
+            } else if (probing_single) {
                 n_mode_.store(n_single);
                 probing_single = false;
             } else if (ask > 1 && static_cast<int>(one.choices.size()) < ask && n_mode_.load() != n_single) {
@@ -436,7 +457,22 @@ private:
                 fail("elemental.vlm.transport", r.curl_message + attempts + "; is the server running and is base_url right?" + where());
             }
 
-            if (r.status >= 200 && r.status < 300) return parse_reply(r);
+            if (r.status >= 200 && r.status < 300) {
+                try {
+                    return parse_reply(r, n);
+                } catch (const detail::bad_reply& e) {
+                    if (e.retryable) {
+                        if (auto w = b.next_wait(std::nullopt)) {
+                            log(e.message + "; attempt " + std::to_string(b.attempts()) + "/" +
+                                std::to_string(o_.retry.max_attempts) + ", retrying in " + seconds(*w) + where());
+                            b.wait(*w, o_.sleep);
+                            continue;
+                        }
+                        fail(e.tag, e.message + attempts + where());
+                    }
+                    fail(e.tag, e.message + where());
+                }
+            }
 
             const detail::server_message sm = detail::parse_server_message(r.body);
             const std::string status = "HTTP " + std::to_string(r.status);
@@ -489,8 +525,11 @@ private:
         return o.str();
     }
 
-    /// A 2xx reply -> choices and usage, or one of the reply errors.
-    reply_set parse_reply(const detail::http_result& r) const {
+    /// A 2xx reply to a request for `asked` samples -> choices and usage. A reply that cannot be
+    /// read as a whole throws `detail::bad_reply`; a choice that holds no usable reply (none at
+    /// all, empty, filtered, cut off, refused) is returned with its `fault` set, so the other
+    /// choices of the call are still used.
+    reply_set parse_reply(const detail::http_result& r, int asked) const {
         const std::string status = "HTTP " + std::to_string(r.status);
         nlohmann::json j;
         const std::string_view lead = detail::trim(std::string_view(r.body).substr(0, 64));
@@ -499,36 +538,50 @@ private:
             if (auto assembled = detail::assemble_stream(r.body)) {
                 j = std::move(*assembled);
             } else {
-                fail("elemental.vlm.malformed_reply", status + " reply is an event stream with a chunk that is not JSON: " +
-                                                          detail::snippet(r.body, 200) + where());
+                throw detail::bad_reply{"elemental.vlm.malformed_reply", status + " reply is an event stream with a chunk that is not JSON: " +
+                                                                             detail::snippet(r.body, 200)};
             }
         } else {
             try {
                 j = nlohmann::json::parse(r.body);
             } catch (const nlohmann::json::parse_error& e) {
                 const bool html = !lead.empty() && lead.front() == '<';
-                fail("elemental.vlm.malformed_reply",
-                     status + " reply is not valid JSON (" + std::to_string(r.body.size()) + " bytes" +
-                         (html ? ", HTML: is vlm.openai.base_url the API address, usually ending in /v1?" : ", truncated?") +
-                         "): " + e.what() + "; body begins: " + detail::snippet(r.body, 200) + where());
+                throw detail::bad_reply{"elemental.vlm.malformed_reply",
+                                        status + " reply is not valid JSON (" + std::to_string(r.body.size()) + " bytes" +
+                                            (html ? ", HTML: is vlm.openai.base_url the API address, usually ending in /v1?" : ", truncated?") +
+                                            "): " + e.what() + "; body begins: " + detail::snippet(r.body, 200),
+                                        !html};
             }
         }
         if (!j.is_object())
-            fail("elemental.vlm.malformed_reply", status + " reply is JSON but not an object: " + detail::snippet(r.body, 200) + where());
+            throw detail::bad_reply{"elemental.vlm.malformed_reply", status + " reply is JSON but not an object: " + detail::snippet(r.body, 200)};
         if (!j.contains("choices") && j.contains("error")) {
             const auto sm = detail::parse_server_message(r.body);
-            fail("elemental.vlm.server_error", status + " reply carries an error: " + sm.message + where());
+            throw detail::bad_reply{"elemental.vlm.server_error", status + " reply carries an error: " + sm.message};
         }
-        if (!j.contains("choices") || !j.at("choices").is_array() || j.at("choices").empty())
-            fail("elemental.vlm.missing_choices", status + " reply has no choices: " + detail::snippet(r.body, 200) + where());
         reply_set out;
-        const auto& choices = j.at("choices");
+        auto faulty = [&](completion c, const char* tag, std::string text) {
+            log(text + "; counted as a failed sample" + where());
+            c.fault = tag;
+            c.fault_text = std::move(text);
+            out.choices.push_back(std::move(c));
+        };
+        if (!j.contains("choices") || !j.at("choices").is_array() || j.at("choices").empty()) {
+            // No choice at all: each of the samples asked for is a failed one (the loop re-prompts them).
+            for (int i = 0; i < asked; ++i)
+                faulty({}, choice_faults::missing_choices,
+                       status + " reply has no choices (sample " + std::to_string(i + 1) + " of " + std::to_string(asked) +
+                           " asked for): " + detail::snippet(r.body, 120));
+        }
+        const auto& choices = j.contains("choices") && j.at("choices").is_array() ? j.at("choices") : nlohmann::json::array();
         for (std::size_t i = 0; i < choices.size(); ++i) {
             const auto& ch = choices[i];
-            const std::string idx = "choice " + std::to_string(i) + " of " + std::to_string(choices.size());
-            if (!ch.is_object() || !ch.contains("message") || !ch.at("message").is_object())
-                fail("elemental.vlm.malformed_reply", status + " reply's " + idx + " has no message object: " +
-                                                          detail::snippet(ch.dump(), 200) + where());
+            const std::string idx = "choice " + std::to_string(i + 1) + " of " + std::to_string(choices.size());
+            if (!ch.is_object() || !ch.contains("message") || !ch.at("message").is_object()) {
+                faulty({}, choice_faults::malformed_choice,
+                       status + " reply's " + idx + " has no message object: " + detail::snippet(ch.dump(), 120));
+                continue;
+            }
             completion c;
             if (ch.contains("finish_reason") && ch.at("finish_reason").is_string()) c.finish_reason = ch.at("finish_reason");
             const auto& m = ch.at("message");
@@ -541,16 +594,24 @@ private:
                         if (p.is_object() && p.contains("text") && p.at("text").is_string()) c.text += p.at("text").get<std::string>();
                 }
             }
-            if (c.finish_reason == "content_filter")
-                fail("elemental.vlm.content_filter", status + ": " + idx + " was stopped by the server's content filter" + where());
-            if (m.contains("refusal") && m.at("refusal").is_string() && !m.at("refusal").get<std::string>().empty())
-                fail("elemental.vlm.refusal", status + ": the model refused (" + idx + "): " +
-                                                  detail::snippet(m.at("refusal").get<std::string>()) + where());
-            if (c.text.find_first_not_of(" \t\r\n") == std::string::npos)
-                fail("elemental.vlm.empty_content",
-                     status + ": " + idx + " has empty content (finish_reason \"" + c.finish_reason + "\")" +
-                         (c.finish_reason == "length" ? "; max_tokens is too small for this model" : "") + where());
-            out.choices.push_back(std::move(c));
+            const bool empty = c.text.find_first_not_of(" \t\r\n") == std::string::npos;
+            if (c.finish_reason == "content_filter") {
+                faulty(std::move(c), choice_faults::content_filter,
+                       status + ": " + idx + " was stopped by the server's content filter before the reply was complete");
+            } else if (m.contains("refusal") && m.at("refusal").is_string() && !m.at("refusal").get<std::string>().empty()) {
+                faulty(std::move(c), choice_faults::refusal,
+                       status + ": the model refused (" + idx + "): " + detail::snippet(m.at("refusal").get<std::string>()));
+            } else if (c.finish_reason == "length") {
+                const std::string limit = o_.max_tokens > 0 ? "max_tokens = " + std::to_string(o_.max_tokens) : std::string("the server's token limit");
+                faulty(std::move(c), choice_faults::length,
+                       status + ": " + idx + (empty ? " is empty: it" : "") + " was cut off at " + limit +
+                           " (finish_reason \"length\"), so its code is incomplete; raise vlm.openai.max_tokens if this repeats");
+            } else if (empty) {
+                faulty(std::move(c), choice_faults::empty_content,
+                       status + ": " + idx + " has empty content (finish_reason \"" + c.finish_reason + "\")");
+            } else {
+                out.choices.push_back(std::move(c));
+            }
         }
         long pt = 0, ct = 0;
         bool reported = false;
