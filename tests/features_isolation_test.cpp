@@ -189,6 +189,34 @@ TEST_CASE("a crash on a state the probe never saw fails the module's evaluation,
     CHECK((a - b).cwiseAbs().maxCoeff() <= 1e-6f);
 }
 
+TEST_CASE("a crash after the probe says the function stopped there, with the state, and suggests undefined behaviour") {
+    // The text goes into the candidate's result and its feedback: the same words as the probe's.
+    auto cand = build(reply_with("f(\"x\") = obs_buf[0];\nconst float* p = obs_buf[0] > 100 ? nullptr : obs_buf;\n"
+                                 "f(\"y\") = p[1];"));
+    REQUIRE_MESSAGE(cand.ok(), cand.diag.str());
+    Eigen::MatrixXf obs = states(), out;
+    obs(0, 4) = 1000;
+    try {
+        cand.module->compute(obs, out);
+        FAIL("expected probe_error");
+    } catch (const probe_error& e) {
+        const std::string what = e.what();
+        CHECK(e.tag() == "elemental.features.crash");
+        CHECK(has(what, "the function stopped on observation 4 of a batch of 8 (obs_buf = [1000,"));
+        CHECK(has(what, "a state the probe never showed it"));
+        CHECK(has(what, "Undefined behaviour (a null-pointer read, an index out of range"));
+    }
+}
+
+TEST_CASE("an abort before any feature: stopped before defining any feature, not 'defines no features'") {
+    const auto c = build(reply_with("if (obs_buf[0] < 1000) abort();\nf(\"a\") = obs_buf[1];"));
+    CHECK(c.diag.tag == "elemental.probe.crash");
+    CHECK(has(c.diag.text, "stopped before defining any feature"));
+    CHECK(has(c.diag.text, "SIGABRT"));
+    CHECK(has(c.diag.text, "Undefined behaviour (a null-pointer read, an index out of range"));
+    CHECK_FALSE(has(c.diag.text, "defines no"));
+}
+
 TEST_CASE("a hang on a state the probe never saw: killed at the wall-clock limit, the observation named") {
     jit_options o;
     o.probe.wall_seconds = 0.5;

@@ -18,4 +18,12 @@ struct diagnostic {
 
 inline diagnostic make_diagnostic(std::string tag, std::string text) { return {std::move(tag), std::move(text)}; }
 
+/// The cause to suggest when a function stops early (a crash, a trap the compiler put in, an
+/// abort): said in the probe's diagnostic (the re-prompt) and in the error of a module that
+/// crashes after the probe (the candidate's result and its feedback), so the model reads the same
+/// words wherever its function stopped.
+inline constexpr const char* undefined_behaviour_cause =
+    "Undefined behaviour (a null-pointer read, an index out of range, a helper that does not return a value) "
+    "lets the compiler stop the function there";
+
 } // namespace elemental

@@ -353,9 +353,7 @@ inline probe_report probe_module(const std::filesystem::path& so, const contract
         text += signal_name(sr.signal);
         text += null_read ? " (a read or write through a null pointer)" : detail::signal_hint(sr.signal, obs_dim);
         text += on_obs(at);
-        if (defined == 0)
-            text += ". Undefined behaviour (a null-pointer read, an index out of range, a helper that does not return a "
-                    "value) lets the compiler stop the function there";
+        if (defined == 0) text += std::string(". ") + undefined_behaviour_cause;
         return fail("elemental.probe.crash", text + ".");
     }
 

@@ -338,9 +338,11 @@ private:
         } else {
             failure_tag_ = "elemental.features.crash";
             const bool null_read = shared_->fault.null_page(sig);
-            failure_ = "the module " + (sig != 0 ? "crashed with " + signal_name(sig) : std::string("ended without a signal")) +
+            // Said as the probe says it: the function stopped, where, and the usual cause.
+            failure_ = "the function stopped" + where_text + ", a state the probe never showed it: the module " +
+                       (sig != 0 ? "crashed with " + signal_name(sig) : std::string("ended without a signal")) +
                        (null_read ? std::string(" (a read or write through a null pointer)") : detail::signal_hint(sig, obs_dim_)) +
-                       where_text + ", a state the probe never showed it.";
+                       ". " + undefined_behaviour_cause + " on such a state; keep every branch valid for any value the observation can take.";
         }
         throw probe_error(failure_tag_, failure_);
     }

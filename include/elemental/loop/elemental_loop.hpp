@@ -264,7 +264,7 @@ private:
             res.usable = false;
             res.runtime_error = e.what();
             log(std::string("  failed at run time: ") + e.what());
-            if (!dir_.exists(cdir + "/feedback.txt")) dir_.write(cdir + "/feedback.txt", "");
+            dir_.write(cdir + "/feedback.txt", runtime_failure_feedback(e.what()));
         }
         // Timing lives beside the result, not in it: a resumed run's summary equals an uninterrupted one's.
         dir_.write_json(cdir + "/timing.json",

@@ -40,6 +40,14 @@ inline std::string feedback_number(double v) {
     return buf;
 }
 
+/// The feedback of a candidate whose function passed its checks and then failed while it was
+/// used (a crash on a state the probe never showed it): Box 2 has no numbers for it, only what
+/// stopped the function, with the signal and the state (features/worker.hpp).
+inline std::string runtime_failure_feedback(const std::string& what) {
+    return "The feature function passed its checks, but failed while the policy was being trained, so there are no "
+           "feature statistics for it: " + what + "\n";
+}
+
 /// The whole reflection message (Box 2 layout, then the code-output instruction).
 inline std::string format_feedback(const prompt_set& p, const feedback_data& d) {
     std::string demo = "episode_lengths: " + feedback_number(d.demo_episode_length) + "\n";
