@@ -17,7 +17,12 @@ using namespace elemental;
 
 namespace {
 
-const std::string cli = ELEMENTAL_CLI_PATH;
+/// The command under test: the build's, or ELEMENTAL_TEST_CLI (e.g. an older build, to see
+/// this test fail on it).
+const std::string cli = [] {
+    const char* p = std::getenv("ELEMENTAL_TEST_CLI");
+    return std::string(p != nullptr && *p != 0 ? p : ELEMENTAL_CLI_PATH);
+}();
 
 fs::path scratch(const std::string& name) {
     auto p = fs::temp_directory_path() / ("elemental_report_methods_" + std::to_string(::getpid()) + "_" + name);
@@ -62,13 +67,25 @@ TEST_CASE("elemental report works on the output of every method") {
         CHECK(html.find("VLM usage") != std::string::npos);
         CHECK(html.find("data:image/png;base64,") != std::string::npos);  // the demonstration picture
         const std::string m = method;
-        if (m == "irl") CHECK(html.find("raw observations") != std::string::npos);
+        // What wrote the features or the reward, in the report and in summary.md (printed by
+        // `elemental run`) alike; "not a language model" only where that is so.
+        const std::string md = read_file(dir / "summary.md");
+        CAPTURE(md);
+        const std::string origin = m == "irl"                  ? "Features written by: raw observations"
+                                   : m == "gt"                 ? "Reward written by: the task's own reward"
+                                   : m == "random" || m == "bc" ? "Reward written by: nothing: this method learns no reward"
+                                   : m == "eureka"             ? "Rewards written by: offline, the offline engineer"
+                                                               : "Features written by: offline, the offline engineer";
+        CHECK(html.find(origin) != std::string::npos);
+        CHECK(md.find(origin) != std::string::npos);
         if (m == "elemental" || m == "eureka") {
             CHECK(html.find("not a language model") != std::string::npos);  // the offline engineer says so
+            CHECK(md.find("not a language model") != std::string::npos);
             CHECK(html.find("Code execution rate") != std::string::npos);
             CHECK(s.vlm.calls() > 0);
         } else {
             CHECK(html.find("not a language model") == std::string::npos);  // only where that is so
+            CHECK(md.find("not a language model") == std::string::npos);
         }
     }
     fs::remove_all(root);

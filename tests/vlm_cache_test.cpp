@@ -115,7 +115,7 @@ TEST_CASE("a run recorded against a real server replays the same replies with no
     CHECK(r1.request_hash == first.request_hash);
     CHECK(r1.used.cost_usd == 0);           // replaying costs nothing
     CHECK(r1.used.prompt_tokens == 0);
-    CHECK(replay.name() == "replay:" + run.string());
+    CHECK(replay.name().rfind("replay:" + run.string() + " of openai:gpt-4o@http://127.0.0.1:", 0) == 0);  // names the model
     CHECK(replay.is_language_model());
     CHECK(replay.recorded_backends().at(0).rfind("openai:gpt-4o@http://127.0.0.1:", 0) == 0);
 }

@@ -76,22 +76,11 @@ inline void render_candidate(std::ostringstream& h, const run_dir& d, const cand
 
 } // namespace report_detail
 
-/// What wrote a run's features or reward, in words (the summary's `vlm` and method).
-inline std::string features_origin(const run_summary& s) {
-    if (s.method == "irl") return "raw observations (every observation index is a feature; no model was asked)";
-    if (s.method == "gt") return "the task's own reward (no model was asked)";
-    if (s.method == "random" || s.method == "bc") return "nothing: this method learns no reward";
-    if (s.vlm.backend == "none") return "no model";
-    return s.vlm.is_language_model ? "the VLM " + s.vlm.backend
-                                   : s.vlm.backend + ", the offline engineer: deterministic, not a language model";
-}
-
 /// Renders the report of a run directory as one HTML string (read through its typed summary).
 inline std::string render_report(const std::filesystem::path& dir) {
     using namespace report_detail;
     const run_dir d(dir);
     const run_summary sum = run_summary::load(d);
-    const bool rewards = sum.method == "eureka";
     std::ostringstream h;
     h << "<!doctype html><html><head><meta charset='utf-8'><title>elemental report: " << html_escape(sum.task) << "</title>"
       << "<style>body{font-family:sans-serif;margin:2em;max-width:1200px}figure{display:inline-block;margin:.5em;vertical-align:top}"
@@ -103,7 +92,7 @@ inline std::string render_report(const std::filesystem::path& dir) {
     h << "<p>Method <b>" << html_escape(sum.method) << "</b>, VLM backend <b>" << html_escape(sum.vlm.backend) << "</b>";
     if (sum.selection) h << ", selection <b>" << html_escape(*sum.selection) << "</b>";
     h << ", seed " << sum.seed << ", demo input " << html_escape(sum.demo_input) << ".</p>";
-    h << "<p class='note'>" << (rewards ? "Rewards" : "Features") << " written by: " << html_escape(features_origin(sum))
+    h << "<p class='note'>" << origin_subject(sum) << " written by: " << html_escape(features_origin(sum))
       << ".</p>";
     h << "<h2>Result</h2><table><tr><th>best candidate</th><th>" << html_escape(sum.success_name)
       << " (eval)</th><th>episode length</th><th>reward correlation</th><th>demo_match</th><th>demo " << html_escape(sum.success_name)
@@ -114,6 +103,12 @@ inline std::string render_report(const std::filesystem::path& dir) {
           << "</td><td>" << num(e.reward_correlation) << "</td><td>" << num(e.demo_match.value_or(NAN)) << "</td><td>"
           << num(sum.demo_success) << "</td><td>" << num(sum.demo_episode_length) << "</td><td>" << sum.env_steps << "</td><td>"
           << num(sum.wall_seconds, 1) << "</td></tr>";
+    } else if (sum.best && sum.best->train_final_episode_length) {
+        // A policy without evaluation rollouts (`elemental train`): the final 100 training steps.
+        h << "<tr><td>" << html_escape(sum.best->dir) << "</td><td colspan='8' style='text-align:left'>final 100 training steps: "
+          << html_escape(sum.success_name) << " " << num(sum.best->train_final_success.value_or(NAN)) << ", episode length "
+          << num(*sum.best->train_final_episode_length) << "; " << sum.env_steps << " env steps in " << num(sum.wall_seconds, 1)
+          << " s (no evaluation rollouts: elemental eval --policy " << html_escape((dir / "policy.json").string()) << ")</td></tr>";
     } else {
         h << "<tr><td colspan='9' style='text-align:left'>no usable candidate</td></tr>";
     }

@@ -155,11 +155,33 @@ struct run_summary {
     }
 };
 
+/// What wrote a run's features or reward, in words (the summary's `vlm` and method): a VLM and
+/// its model, the offline engineer (which says it is not a language model), raw observations,
+/// the task's own reward. summary.md and the report both say it with these words.
+inline std::string features_origin(const run_summary& s) {
+    if (s.method == "irl") return "raw observations (every observation index is a feature; no model was asked)";
+    if (s.method == "gt") return "the task's own reward (no model was asked)";
+    if (s.method == "train") return "the task's own reward (elemental train --reward gt; no model was asked)";
+    if (s.method == "random" || s.method == "bc") return "nothing: this method learns no reward";
+    if (s.vlm.backend == "none") return "no model";
+    return s.vlm.is_language_model ? "the VLM " + s.vlm.backend
+                                   : s.vlm.backend + ", the offline engineer: deterministic, not a language model";
+}
+
+/// What `features_origin` speaks of: "Features" (ELEMENTAL, IRL), "Rewards" (EUREKA: the model
+/// writes rewards), "Reward" (the single-policy methods).
+inline std::string origin_subject(const run_summary& s) {
+    if (s.method == "eureka") return "Rewards";
+    if (s.method == "gt" || s.method == "train" || s.method == "random" || s.method == "bc") return "Reward";
+    return "Features";
+}
+
 /// summary.md: what a person reads first.
 inline std::string summary_markdown(const run_summary& s, const std::string& note) {
     std::ostringstream md;
     md << "# elemental run: " << s.task << " (method " << s.method << ")\n\n";
     if (!note.empty()) md << note << "\n\n";
+    md << "- " << origin_subject(s) << " written by: " << features_origin(s) << "\n";
     if (s.vlm.backend != "none") {
         md << "- backend: " << s.vlm.backend;
         if (!s.vlm.is_language_model) md << " (deterministic, **not a language model**)";

@@ -130,8 +130,18 @@ int train_policy(const train_options& o, std::ostream& progress, bool tty, std::
                          {"num_envs", num_envs}, {"threads", o.threads}};
     write_file_atomic(out / "policy.json", policy.dump() + "\n");
     auto num = [](double x) { return std::isfinite(x) ? json(x) : json(nullptr); };
+    // The run_summary keys (method, success_name, best, epoch_success ...) beside train's own, so
+    // that `elemental report` reads this directory like any run's (run/summary.hpp).
+    json best = {{"dir", "."}, {"train_final_success", num(rep.final_success)},
+                 {"train_final_episode_length", num(rep.final_episode_length)}, {"env_steps", rep.env_steps},
+                 {"epochs", static_cast<int>(rep.epoch_reward.size())}, {"diverged", rep.diverged}};
+    json epoch_success = json::array();
+    for (double x : rep.epoch_success) epoch_success.push_back(num(x));
     const json summary = {{"task", o.task},
+                          {"method", "train"},
                           {"reward", o.reward},
+                          {"best", best},
+                          {"epoch_success", epoch_success},
                           {"seed", o.seed},
                           {"epochs", static_cast<int>(rep.epoch_reward.size())},
                           {"env_steps", rep.env_steps},

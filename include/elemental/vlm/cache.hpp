@@ -261,7 +261,13 @@ public:
                             " recorded exchanges); the prompt, an image, the model or its settings differ from the recorded run");
     }
 
-    [[nodiscard]] std::string name() const override { return "replay:" + given_.string(); }
+    /// "replay:DIR of NAME[, NAME ...]": the recording, and the backends that made it (so a
+    /// summary of a replayed run still names the model that wrote its replies).
+    [[nodiscard]] std::string name() const override {
+        std::string of;
+        for (const auto& n : recorded_backends()) of += (of.empty() ? " of " : ", ") + n;
+        return "replay:" + given_.string() + of;
+    }
     [[nodiscard]] bool is_language_model() const override { return language_model_; }
     /// The first recorded backend's settings, so that recording a replay reproduces its hashes.
     [[nodiscard]] nlohmann::json request_params() const override { return backends_.at(0).at("params"); }
