@@ -383,7 +383,7 @@ TEST_CASE("malformed and truncated JSON: retried (asking again may mend it), the
 }
 
 TEST_CASE("a 200 that is not a reply (an error object, not an object) is retried; a good reply then ends the call") {
-    for (const std::string bad : {std::string(R"({"error":{"message":"model is loading","type":"server_error"}})"), std::string("[1,2,3]")}) {
+    for (const std::string& bad : {std::string(R"({"error":{"message":"model is loading","type":"server_error"}})"), std::string("[1,2,3]")}) {
         CAPTURE(bad);
         fake_openai_server server([&](const auto&, httplib::Response& res, int i) {
             res.set_content(i == 0 ? bad : chat_reply({"void compute_feature"}), "application/json");
@@ -444,7 +444,7 @@ TEST_CASE("a choice without a usable reply fails only its sample; the other choi
 }
 
 TEST_CASE("no choices at all (\"choices\": [] or none): one failed sample per sample asked for, one request") {
-    for (const std::string body : {std::string(R"({"choices":[]})"), std::string(R"({"id":"x","object":"chat.completion"})")}) {
+    for (const std::string& body : {std::string(R"({"choices":[]})"), std::string(R"({"id":"x","object":"chat.completion"})")}) {
         CAPTURE(body);
         fake_openai_server server([&](const auto&, httplib::Response& res, int) { res.set_content(body, "application/json"); });
         harness h;
