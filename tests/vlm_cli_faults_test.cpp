@@ -182,7 +182,7 @@ TEST_CASE("faulty choices fail only their samples, count in the execution rate a
     fs::remove_all(dir);
 }
 
-TEST_CASE("an error no retry can mend (exhausted quota) ends the run with its state saved; --resume continues") {
+TEST_CASE("an error no retry can mend (exhausted quota) ends the run with its state saved, and --resume continues") {
     REQUIRE_MESSAGE(!cli.empty(), "the elemental command is built with the tests");
     const fs::path dir = scratch("quota");
     std::atomic<bool> out_of_credit{false};

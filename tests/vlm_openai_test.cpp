@@ -382,7 +382,7 @@ TEST_CASE("malformed and truncated JSON: retried (asking again may mend it), the
     CHECK(h.sleeps.size() == 2);
 }
 
-TEST_CASE("a 200 that is not a reply (an error object, not an object) is retried; a good reply then ends the call") {
+TEST_CASE("a 200 that is not a reply (an error object, not an object) is retried, and a good reply then ends the call") {
     for (const std::string& bad : {std::string(R"({"error":{"message":"model is loading","type":"server_error"}})"), std::string("[1,2,3]")}) {
         CAPTURE(bad);
         fake_openai_server server([&](const auto&, httplib::Response& res, int i) {
@@ -399,7 +399,7 @@ TEST_CASE("a 200 that is not a reply (an error object, not an object) is retried
     }
 }
 
-TEST_CASE("a choice without a usable reply fails only its sample; the other choices of the call are used") {
+TEST_CASE("a choice without a usable reply fails only its sample, and the other choices of the call are used") {
     // One call for n = 6: a good choice beside one filtered, one cut off at max_tokens, one
     // empty, one refused and one without a message. Before, the first bad choice threw and the
     // whole call (all six samples) was lost.
