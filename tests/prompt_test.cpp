@@ -65,7 +65,7 @@ TEST_CASE("the default prompt is the paper's: observation code, task text, the p
     check_golden("prompt_cartpole.txt", c.text);
     CHECK(c.has_image);
     CHECK(c.text.find("Observation layout") == std::string::npos);
-    CHECK(c.text.find("cart_velocity") != std::string::npos);  // the observation code names it
+    CHECK(c.text.find("cart velocity") != std::string::npos);  // the observation code names it
     CHECK(c.text.find("balance a pole on a cart") != std::string::npos);
     // EUREKA's prompt: the same inputs without a demonstration.
     const prompt_case e = initial_prompt<tasks::cartpole>("cartpole", "", false, true);
