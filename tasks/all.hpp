@@ -5,12 +5,13 @@
 #include <elemental/sim/task_list.hpp>
 
 #include <tasks/ant/ant.hpp>
+#include <tasks/anymal/anymal.hpp>
 #include <tasks/ballbalance/ballbalance.hpp>
 #include <tasks/cartpole/cartpole.hpp>
 #include <tasks/quadcopter/quadcopter.hpp>
 
 namespace elemental::tasks {
 
-using all = task_list<cartpole, ant, ballbalance, quadcopter>;
+using all = task_list<cartpole, ant, ballbalance, quadcopter, anymal>;
 
 } // namespace elemental::tasks
