@@ -24,6 +24,9 @@ inline void register_train(CLI::App& app) {
     cmd->add_option("-j,--threads", o->threads, "Environment threads")->capture_default_str();
     cmd->add_option("-n,--num-envs", o->num_envs, "Parallel worlds (default: the config's train.num_envs)");
     cmd->add_option("-o,--out", o->out, "Output directory (default runs/train-<task>-<seed>)");
+    cmd->add_option("--init", o->init, "Continue from a policy.json or checkpoint.json (Adam restarts)");
+    cmd->add_option("--checkpoint-every", o->checkpoint_every, "Epochs between OUT/checkpoint.json writes (0: none)")
+        ->capture_default_str();
     cmd->callback([o] {
         const int rc = with_task(o->task, [&]<class W>(std::type_identity<W>) { return train_policy<W>(*o, std::cerr, stderr_is_terminal(), std::cout); });
         if (rc != 0) throw CLI::RuntimeError(rc);

@@ -31,6 +31,10 @@ struct train_options {
     int epochs = 0;   ///< 0: the config's ppo.max_epochs
     int threads = 2;  ///< environment threads
     int num_envs = 0; ///< 0: the config's train.num_envs
+    /// A policy.json or checkpoint.json to continue from (weights, normalisers, learning rate;
+    /// Adam's moments start afresh). "" = a fresh policy from the seed.
+    std::string init;
+    int checkpoint_every = 20; ///< epochs between checkpoint.json writes (0: none)
 };
 
 /// 1234567 -> "1.23M", 98304 -> "98.3k".
@@ -103,7 +107,12 @@ int train_policy(const train_options& o, std::ostream& progress, bool tty, std::
 
     vec_env<W> env(tcfg, {.num_envs = num_envs, .threads = o.threads, .seed = o.seed});
     const task_spec& spec = env.spec();
-    ppo agent(spec.obs_dim, spec.act_dim, pcfg, o.seed);
+    ppo agent = o.init.empty() ? ppo(spec.obs_dim, spec.act_dim, pcfg, o.seed) : ppo::from_json(read_json_file(o.init));
+    if (agent.obs_dim() != spec.obs_dim || agent.act_dim() != spec.act_dim)
+        throw config_error("elemental.config.init", "--init " + o.init + " is a " + std::to_string(agent.obs_dim()) +
+                                                        " -> " + std::to_string(agent.act_dim()) + " policy; task " +
+                                                        o.task + " needs " + std::to_string(spec.obs_dim) + " -> " +
+                                                        std::to_string(spec.act_dim));
 
     json resolved = {{"task", config_section(cfg, "task").is_null() ? json::object() : config_section(cfg, "task")},
                      {"ppo", pcfg.to_json()},
@@ -114,6 +123,13 @@ int train_policy(const train_options& o, std::ostream& progress, bool tty, std::
     agent.on_epoch([&, metrics](const epoch_stats& s) {
         *metrics += epoch_json(s).dump() + "\n";
         if (s.epoch % 20 == 0) write_file_atomic(out / "metrics.jsonl", *metrics);
+        if (o.checkpoint_every > 0 && s.epoch % o.checkpoint_every == 0) {
+            // A policy file `--init` (and eval, demos) can read, so an interrupted run continues.
+            json ck = agent.to_json();
+            ck["task"] = o.task;
+            ck["checkpoint"] = {{"epoch", s.epoch}, {"env_steps", s.env_steps}, {"seed", o.seed}, {"init", o.init}};
+            write_file_atomic(out / "checkpoint.json", ck.dump() + "\n");
+        }
         const std::string line = progress_line(s, spec);
         if (tty) progress << "\r" << line << "\x1b[K" << std::flush;
         else progress << line << "\n";
@@ -127,7 +143,7 @@ int train_policy(const train_options& o, std::ostream& progress, bool tty, std::
     policy["task"] = o.task;
     policy["trained"] = {{"command", "elemental train"}, {"reward", o.reward}, {"seed", o.seed},
                          {"epochs", static_cast<int>(rep.epoch_reward.size())}, {"env_steps", rep.env_steps},
-                         {"num_envs", num_envs}, {"threads", o.threads}};
+                         {"num_envs", num_envs}, {"threads", o.threads}, {"init", o.init}};
     write_file_atomic(out / "policy.json", policy.dump() + "\n");
     auto num = [](double x) { return std::isfinite(x) ? json(x) : json(nullptr); };
     // The run_summary keys (method, success_name, best, epoch_success ...) beside train's own, so
