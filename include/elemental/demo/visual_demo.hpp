@@ -17,6 +17,8 @@
 #include <elemental/render/renderer.hpp>
 #include <elemental/render/scene.hpp>
 
+#include <algorithm>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -30,6 +32,14 @@ struct visual_options {
     int supersample = 2;   ///< per-axis supersampling of the renderer
     int frames = 8;        ///< superimposed: poses laid over each other
     double min_alpha = 0.25; ///< superimposed: opacity of the first pose (the last is 1)
+    /// superimposed: each pose's projected height at least this fraction of the picture's; when
+    /// the whole episode framed at once leaves the robot smaller (a robot that travels), the
+    /// picture shows the longest window of the episode's middle that keeps it this large
+    /// (`superimposed_frames`).
+    double min_fill = 0.25;
+    /// superimposed, travelling robot: poses spaced about this many robot lengths apart (so
+    /// they overlap a little), at most `frames` of them and at least 3.
+    double pose_spacing = 0.6;
     std::vector<double> keyframes = {0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0}; ///< fractions of the episode
     std::optional<visual_demo_kind> kind;      ///< default: the task's `spec.visual`
     std::optional<render::camera_hint> camera; ///< default: the World's `camera_hint()`, else defaults
@@ -42,6 +52,8 @@ struct visual_options {
         o.supersample = r.number("supersample", o.supersample, 1, 4);
         o.frames = r.number("frames", o.frames, 1, 64);
         o.min_alpha = r.number("min_alpha", o.min_alpha, 0.01, 1.0);
+        o.min_fill = r.number("min_fill", o.min_fill, 0.0, 0.9);
+        o.pose_spacing = r.number("pose_spacing", o.pose_spacing, 0.05, 10.0);
         const std::string kind = r.string("kind", "task", {"task", "superimposed", "keyframes"});
         if (kind == "superimposed") o.kind = visual_demo_kind::superimposed;
         if (kind == "keyframes") o.kind = visual_demo_kind::keyframes;
@@ -68,6 +80,85 @@ inline render::renderer& picture_renderer(int w, int h, int supersample) {
     return *r;
 }
 
+/// Height in pixels of the smallest of `poses` as the camera frames all of them: each part of
+/// the robot (every drawable inside the pose's robot box) has its bounding box projected corner by
+/// corner, and a pose's height is the span of those projections, close to its silhouette's (the
+/// box of the whole robot would count an ant's splayed legs as height).
+inline double smallest_pose_height(const std::vector<render::scene_snapshot>& poses, const render::camera_hint& hint,
+                                   int w, int h) {
+    const render::camera cam = render::frame_box(render::robot_bounds(poses), hint, static_cast<double>(w) / h);
+    double smallest = std::numeric_limits<double>::infinity();
+    for (const auto& p : poses) {
+        const render::aabb& robot = p.robot_bounds;
+        if (!robot.valid()) continue;
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        for (const auto& d : p.objects) {
+            btVector3 blo, bhi;
+            d.shape->getAabb(d.pose, blo, bhi);
+            const Eigen::Vector3d a(blo.x(), blo.y(), blo.z()), b(bhi.x(), bhi.y(), bhi.z());
+            if ((a.array() < robot.lo.array() - 1e-6).any() || (b.array() > robot.hi.array() + 1e-6).any()) continue;
+            for (int c = 0; c < 8; ++c) {
+                const Eigen::Vector3d corner((c & 1) ? b.x() : a.x(), (c & 2) ? b.y() : a.y(), (c & 4) ? b.z() : a.z());
+                if (const auto px = render::project(cam, w, h, corner)) {
+                    lo = std::min(lo, px->y());
+                    hi = std::max(hi, px->y());
+                }
+            }
+        }
+        if (hi > lo) smallest = std::min(smallest, hi - lo);
+    }
+    return smallest;
+}
+
+/// The frames a superimposed picture of an episode draws. A robot that stays in one place (it
+/// balances, hovers) is framed over the whole episode: `frames` poses spread evenly. A robot that
+/// travels would shrink to a speck when its whole path is framed, so the picture takes the
+/// longest window around the episode's middle in which every drawn pose, framed together, is at
+/// least `min_fill` of the picture's height, and spaces the poses about `pose_spacing` robot
+/// lengths apart (3 to `frames` of them): the gait is visible, the poses overlap a little, and
+/// the fainter earlier poses show where the robot came from.
+inline std::vector<int> superimposed_frames(const std::vector<render::scene_snapshot>& frames,
+                                            const render::camera_hint& hint, int w, int h, const visual_options& o) {
+    const int T = static_cast<int>(frames.size());
+    auto pick = [&](int b, int e, int k) {
+        std::vector<int> idx = evenly_spaced(e - b + 1, k);
+        for (int& i : idx) i += b;
+        return idx;
+    };
+    auto poses = [&](const std::vector<int>& idx) {
+        std::vector<render::scene_snapshot> out;
+        for (int t : idx) out.push_back(frames[static_cast<std::size_t>(t)]);
+        return out;
+    };
+    auto large_enough = [&](const std::vector<int>& idx) {
+        return smallest_pose_height(poses(idx), hint, w, h) >= o.min_fill * h;
+    };
+    const std::vector<int> whole = pick(0, T - 1, o.frames);
+    if (T <= 2 || o.min_fill <= 0 || large_enough(whole)) return whole;
+    // The robot's length: the median over the episode of its box's larger horizontal side.
+    std::vector<double> lengths;
+    for (const auto& f : frames)
+        if (f.robot_bounds.valid()) lengths.push_back(std::max(f.robot_bounds.size().x(), f.robot_bounds.size().y()));
+    std::nth_element(lengths.begin(), lengths.begin() + static_cast<std::ptrdiff_t>(lengths.size() / 2), lengths.end());
+    const double length = lengths.empty() ? 1.0 : std::max(1e-3, lengths[lengths.size() / 2]);
+    auto window = [&](int len) {
+        const int b = std::clamp(T / 2 - len / 2, 0, T - 1 - len);
+        const Eigen::Vector3d travel = frames[static_cast<std::size_t>(b + len)].robot_bounds.center() -
+                                       frames[static_cast<std::size_t>(b)].robot_bounds.center();
+        const double spans = Eigen::Vector2d(travel.x(), travel.y()).norm() / (o.pose_spacing * length);
+        const int k = std::clamp(static_cast<int>(std::lround(spans)) + 1, std::min(3, o.frames), o.frames);
+        return pick(b, b + len, k);
+    };
+    // Longest window (in steps) that keeps the poses large: bisection on its length.
+    int good = 1, bad = T - 1;
+    if (!large_enough(window(good))) return window(good);
+    while (bad - good > 1) {
+        const int mid = (good + bad) / 2;
+        (large_enough(window(mid)) ? good : bad) = mid;
+    }
+    return window(good);
+}
+
 /// Composes the picture of one episode from its per-step snapshots (`frames[t]` = the world at
 /// s_t). `hint` places the camera; the camera frames the robot over every pose drawn.
 inline render::image compose_picture(const std::vector<render::scene_snapshot>& frames, visual_demo_kind kind,
@@ -76,12 +167,12 @@ inline render::image compose_picture(const std::vector<render::scene_snapshot>& 
     if (frames.empty()) throw config_error("elemental.render.no_frames", "the episode has no frames to draw");
     const int T = static_cast<int>(frames.size());
     const bool tiled = kind == visual_demo_kind::keyframes;
-    const std::vector<int> idx = tiled ? at_fractions(T, keyframes) : evenly_spaced(T, o.frames);
+    // Keyframes: 2 x 2 tiles with 2-pixel separators fill width x height.
+    const int w = tiled ? (o.width - 2) / 2 : o.width, h = tiled ? (o.height - 2) / 2 : o.height;
+    const std::vector<int> idx = tiled ? at_fractions(T, keyframes) : superimposed_frames(frames, hint, w, h, o);
     std::vector<render::scene_snapshot> drawn;
     for (int t : idx) drawn.push_back(frames[static_cast<std::size_t>(t)]);
     const render::aabb bounds = render::robot_bounds(drawn);
-    // Keyframes: 2 x 2 tiles with 2-pixel separators fill width x height.
-    const int w = tiled ? (o.width - 2) / 2 : o.width, h = tiled ? (o.height - 2) / 2 : o.height;
     render::renderer& r = picture_renderer(w, h, o.supersample);
     render::view v;
     v.camera = render::frame_box(bounds, hint, static_cast<double>(w) / h);
