@@ -1,4 +1,4 @@
-// `elemental run` on BallBalance and Quadcopter through the real command at a smoke budget (one
+// `elemental run` on BallBalance, Quadcopter and Anymal through the real command at a smoke budget (one
 // iteration, one sample, one IRL step of two PPO epochs on 128 worlds, 8 evaluation worlds): the
 // run completes, demonstrates with the task's committed expert and writes a summary whose success
 // is the task's metric and in its range. `elemental tasks -v` lists both with their layouts.
@@ -48,21 +48,22 @@ int run(const std::vector<std::string>& args, const fs::path& log) {
     return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
 }
 
-/// The task's own config with the smoke budget's world counts.
-fs::path smoke_config(const std::string& task, const fs::path& dir) {
+/// The task's own config with the smoke budget's world counts (and `task` keys merged in).
+fs::path smoke_config(const std::string& task, const fs::path& dir, const json& task_keys = json::object()) {
     json c = elemental::read_json_file(fs::path(ELEMENTAL_SOURCE_DIR) / "tasks" / task / "config.json");
     c["loop"]["train_envs"] = 128;
     c["loop"]["eval_envs"] = 8;
+    for (const auto& [k, v] : task_keys.items()) c["task"][k] = v;
     const fs::path p = dir / (task + "_smoke.json");
     elemental::write_file_atomic(p, c.dump(2));
     return p;
 }
 
-json smoke_run(const std::string& task) {
+json smoke_run(const std::string& task, const json& task_keys = json::object()) {
     const auto dir = scratch(task);
     ::setenv("XDG_CACHE_HOME", (dir / "cache").c_str(), 1);
     const fs::path out = dir / "run";
-    const int rc = run({cli, "run", "--task", task, "--config", smoke_config(task, dir).string(), "--iterations", "1",
+    const int rc = run({cli, "run", "--task", task, "--config", smoke_config(task, dir, task_keys).string(), "--iterations", "1",
                         "--samples", "1", "--irl-iterations", "1", "--policy-epochs", "2", "--threads", "2", "--seed",
                         "3", "--out", out.string()},
                        dir / "run.log");
@@ -105,4 +106,15 @@ TEST_CASE("elemental run --task quadcopter completes at a smoke budget") {
     MESSAGE("quadcopter smoke run: success (minus mean distance, m) " << success);
     CHECK(success <= 0.0);
     CHECK(success >= -3.0);
+}
+
+TEST_CASE("elemental run --task anymal completes at a smoke budget") {
+    REQUIRE_MESSAGE(!cli.empty(), "the elemental command is built with the tests");
+    // 250-step (5 s) episodes keep the demonstrations and evaluation inside the smoke budget.
+    const json s = smoke_run("anymal", json{{"max_episode_length", 250}});
+    CHECK(s.at("task") == "anymal");
+    const double success = s.at("best").at("eval").at("success").get<double>();
+    MESSAGE("anymal smoke run: success (minus the velocity-tracking error) " << success);
+    CHECK(success <= 0.0);
+    CHECK(success >= -6.0);
 }
