@@ -33,7 +33,8 @@ struct robot_extent {
 };
 
 /// Rows and columns of `png` that hold at least 3 robot pixels: saturated (max - min channel >
-/// 70) or dark (max channel < 80). The renderer's background is a pale sky over a grey checker.
+/// 40; the checker ground and the sky are grey, within 10) or dark (max channel < 80). The
+/// faintest, earliest poses (opacity 1/4) fall below the threshold and are not counted.
 robot_extent measure(const fs::path& png) {
     int w = 0, h = 0, comp = 0;
     unsigned char* px = stbi_load(png.c_str(), &w, &h, &comp, 3);
@@ -45,7 +46,7 @@ robot_extent measure(const fs::path& png) {
         for (int x = 0; x < w; ++x) {
             const unsigned char* p = px + 3 * (y * w + x);
             const int hi = std::max({p[0], p[1], p[2]}), lo = std::min({p[0], p[1], p[2]});
-            if (hi - lo > 70 || hi < 80) {
+            if (hi - lo > 40 || hi < 80) {
                 ++per_row[static_cast<std::size_t>(y)];
                 ++per_col[static_cast<std::size_t>(x)];
                 ++e.pixels;
@@ -66,11 +67,12 @@ robot_extent measure(const fs::path& png) {
     return e;
 }
 
-robot_extent picture_of(const std::string& task) {
+/// The picture `elemental demos --task T ARGS` writes (seed 1, the committed expert).
+robot_extent picture_of(const std::string& task, const std::string& args) {
     const fs::path out = fs::temp_directory_path() / ("elemental_locomotion_picture_" + std::to_string(::getpid()) + "_" + task);
     fs::remove_all(out);
     fs::create_directories(out);
-    const std::string cmd = cli + " demos --task " + task + " --out " + out.string() + " -n 1 --no-random-demo > " +
+    const std::string cmd = cli + " demos --task " + task + " --out " + out.string() + " " + args + " --no-random-demo > " +
                             (out / "log.txt").string() + " 2>&1";
     INFO(cmd);
     const int rc = std::system(cmd.c_str());
@@ -86,7 +88,8 @@ robot_extent picture_of(const std::string& task) {
 
 TEST_CASE("Ant's superimposed expert picture: the ant fills at least a quarter of the height, several poses wide") {
     REQUIRE_MESSAGE(!cli.empty(), "the elemental command is built with the tests");
-    const robot_extent e = picture_of("ant");
+    // The command that made tasks/ant/visual_demo.png.
+    const robot_extent e = picture_of("ant", "");
     MESSAGE("ant picture: robot pixels span " << e.height << " of " << e.rows << " rows, " << e.width << " columns");
     CHECK(e.height >= e.rows / 4);
     CHECK(e.width > e.height); // poses side by side along the path, not one pose alone
@@ -94,7 +97,9 @@ TEST_CASE("Ant's superimposed expert picture: the ant fills at least a quarter o
 
 TEST_CASE("Anymal's superimposed expert picture: the robot fills at least a quarter of the height") {
     REQUIRE_MESSAGE(!cli.empty(), "the elemental command is built with the tests");
-    const robot_extent e = picture_of("anymal");
+    // The command that made tasks/anymal/visual_demo.png (its demonstration 2 runs the full
+    // 2500 steps; demonstrations 0 and 1 are the same with -n 3 as with the default 5).
+    const robot_extent e = picture_of("anymal", "-n 3 --picture-of 2");
     MESSAGE("anymal picture: robot pixels span " << e.height << " of " << e.rows << " rows, " << e.width << " columns");
     CHECK(e.height >= e.rows / 4);
 }
