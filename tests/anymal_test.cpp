@@ -277,7 +277,7 @@ TEST_CASE("physics: with zero PD gains the robot collapses and the episode reset
     CHECK(env.world(0).base_origin().z() == doctest::Approx(0.62));
 }
 
-TEST_CASE("determinism: same seed, same trajectory; 1 and 2 threads agree") {
+TEST_CASE("determinism: same seed, same trajectory, and 1 and 2 threads agree") {
     auto run = [](int threads) {
         anymal_env env({}, {.num_envs = 4, .threads = threads, .seed = 7});
         env.reset();

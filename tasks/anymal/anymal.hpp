@@ -389,7 +389,8 @@ public:
         return body_->localPosToWorld(link(leg, 2), foot_local_[static_cast<std::size_t>(leg)]);
     }
 
-    /// A side view from the robot's left, a little from above; the picture frames its motion.
+    /// A view from the robot's right (the -y side), turned 20 deg towards its front and a little
+/// from above; the picture frames its motion.
     [[nodiscard]] render::camera_hint camera_hint() const {
         return {.azimuth_deg = 20, .elevation_deg = 20, .fov_y_deg = 35, .margin = 0.08, .target = std::nullopt,
                 .distance = std::nullopt, .ground_z = std::nullopt};
