@@ -197,7 +197,8 @@ public:
     /// Runs (or resumes) the whole protocol. The loop writes its iterations, candidates and the
     /// best candidate's policy files; the run's summary is written by its method (run/).
     protocol_result run() {
-        dir_.remove_stale_temporaries();
+        // Jobs of one run that run side by side (unit_scope) would delete each other's temporaries.
+        if (!unit_scope::current().active()) dir_.remove_stale_temporaries();
         // Each iteration's best by the configured selection; the next iteration reflects on it.
         protocol_result r = run_iterations(
             dir_, cfg_.iterations, cfg_.samples,

@@ -13,6 +13,7 @@
 #include <elemental/util/error.hpp>
 #include <elemental/util/run_dir.hpp>
 
+#include <exception>
 #include <functional>
 #include <optional>
 #include <string>
@@ -125,21 +126,60 @@ struct protocol_result {
     }
 };
 
+/// The units of a run this process computes. By default all of them; a job of a scaled-out run
+/// (experiment/jobs.hpp, `--candidate-jobs`) computes one unit: the replies of iteration `it`
+/// (drafting, or reflecting on iteration it - 1, whose candidates must be recorded), or candidate
+/// (it, s) (whose iteration's replies must be recorded). Everything before the unit is read back
+/// from the run directory as on resume, a sibling candidate of the same iteration is left to its
+/// own job, and `unit_scope_reached` is thrown once the unit is recorded, before anything after
+/// it. Set once per process, before the run, by the job runner (`unit_scope::current()`).
+struct unit_scope {
+    enum class kind { all, replies, candidate };
+    kind what = kind::all;
+    int iteration = -1, sample = -1;
+
+    [[nodiscard]] bool active() const { return what != kind::all; }
+    [[nodiscard]] bool is_replies(int it) const { return what == kind::replies && iteration == it; }
+    [[nodiscard]] bool is_candidate(int it, int s) const { return what == kind::candidate && iteration == it && sample == s; }
+    /// This process's scope (all units unless a job runner narrowed it).
+    static unit_scope& current() {
+        static unit_scope scope;
+        return scope;
+    }
+};
+
+/// Thrown by `run_iterations` when the process's unit (unit_scope) is recorded: the job's work is
+/// done. Not an `elemental::error`: it is not a failure.
+struct unit_scope_reached : std::exception {
+    [[nodiscard]] const char* what() const noexcept override { return "the job's unit is recorded"; }
+};
+
 /// Runs the protocol: `replies(it, best_reply, best_feedback)` gives the iteration's replies,
 /// `candidate(it, s, reply)` one candidate's result, `better(a, b)` the selection; each
-/// iteration's summary is written to iter_<it>/summary.json.
+/// iteration's summary is written to iter_<it>/summary.json. Honours `unit_scope::current()`.
 template <class Replies, class Candidate, class Better>
 protocol_result run_iterations(const run_dir& dir, int iterations, int samples, Replies&& replies, Candidate&& candidate,
                                Better&& better) {
     protocol_result out;
     std::string best_reply, best_feedback;
+    const unit_scope scope = unit_scope::current();
     for (int it = 0; it < iterations; ++it) {
+        if (scope.active() && !scope.is_replies(it) && !dir.exists(unit_name(it) + "/replies.json"))
+            throw error("elemental.jobs.not_ready", dir.path(unit_name(it)).string() +
+                                                        ": the replies of this iteration are not recorded (its replies job has not finished)");
         const std::vector<std::string> rs = replies(it, best_reply, best_feedback);
+        if (scope.is_replies(it)) throw unit_scope_reached{};
         iteration_result ir;
         ir.iteration = it;
         int usable = 0, usable_first = 0;
         for (int s = 0; s < samples; ++s) {
+            if (scope.active() && !scope.is_candidate(it, s) && !dir.exists(unit_name(it, s) + "/result.json")) {
+                if (scope.what == unit_scope::kind::candidate && scope.iteration == it) continue;  // a sibling's own job
+                throw error("elemental.jobs.not_ready",
+                            dir.path(unit_name(it, s)).string() + ": this candidate is not recorded (its job has not finished)");
+            }
             candidate_result res = candidate(it, s, rs[static_cast<std::size_t>(s)]);
+            if (scope.is_candidate(it, s)) throw unit_scope_reached{};
             if (res.usable) {
                 ++usable;
                 if (ir.best_sample < 0 || better(res, ir.candidates[static_cast<std::size_t>(ir.best_sample)])) ir.best_sample = s;
