@@ -8,6 +8,7 @@
 #include "cli/report.hpp"
 #include "cli/features.hpp"
 #include "cli/table.hpp"
+#include "cli/jobs.hpp"
 
 #include <iostream>
 
@@ -22,6 +23,7 @@ int main(int argc, char** argv) {
     elemental::cli::register_report(app);
     elemental::cli::register_features(app);
     elemental::cli::register_table(app);
+    elemental::cli::register_job(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -4,6 +4,7 @@
 // grid (experiment/grid.hpp: every cell an ordinary run directory OUT/<task>[/<variant>]/<row>/
 // seed<s>, finished cells skipped, interrupted ones resumed) and its rendering (report/tables.hpp).
 #include "common.hpp"
+#include "jobs.hpp"
 
 #include <elemental/experiment/grid.hpp>
 #include <elemental/report/tables.hpp>
@@ -28,6 +29,7 @@ struct table_cli {
     int seeds = 3, threads = 2;
     std::uint64_t first_seed = 42;
     bool plan_only = false, prompt_layout = false, collect_only = false;
+    plan_jobs_cli jobs;
 };
 
 /// "all, or comma-separated rows: random, bc, ..." from the grid's own row table.
@@ -53,6 +55,11 @@ inline void register_table(CLI::App& app) {
                   "Run nothing: write the tables from the cells finished so far (unfinished cells read '-')");
     cmd->add_flag("--prompt-layout", o->prompt_layout,
                   "Addition of ours: give the model the observation layout block in every cell (stated in the tables)");
+    cmd->add_option("--plan-jobs", o->jobs.file, "Write the grid as a job manifest FILE (run it with elemental job FILE), run nothing");
+    cmd->add_flag("--candidate-jobs", o->jobs.candidate_jobs, "With --plan-jobs: a loop cell's replies and candidates are jobs of their own");
+    cmd->add_flag("--slurm", o->jobs.slurm, "With --plan-jobs: write sbatch array scripts beside FILE (FILE's stem + .slurm/)");
+    cmd->add_flag("--submit", o->jobs.submit, "With --slurm: submit them with sbatch");
+    cmd->add_option("--sbatch", o->jobs.sbatch, "With --slurm: an extra #SBATCH option for every script (repeatable), e.g. --partition=cpu");
     cmd->callback([o] {
         const auto t0 = std::chrono::steady_clock::now();
         if (o->seeds < 1 || o->seeds > 100)
@@ -68,15 +75,13 @@ inline void register_table(CLI::App& app) {
         g.threads = o->threads;
         g.plan_only = o->plan_only || o->collect_only;
         g.prompt_layout = o->prompt_layout;
+        if (!o->jobs.file.empty()) return plan_jobs_command(g, o->jobs);
+        if (o->jobs.candidate_jobs || o->jobs.slurm || o->jobs.submit)
+            throw config_error("elemental.config.choice", "--candidate-jobs, --slurm and --submit need --plan-jobs FILE");
         const grid_outcome r = run_grid<cli_tasks>(g, std::cerr);
         if (o->plan_only) return;
-        table_data d = collect_grid(g, r.cells);
-        d.grid_wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        write_tables(g.out, d);
-        write_file_atomic(g.out / "grid.json", json{{"tasks", g.tasks}, {"rows", g.rows}, {"seeds", g.seeds}, {"budget", g.budget.spec},
-                                                    {"budget_name", g.budget.name}, {"vlm", g.vlm}, {"prompt_layout", g.prompt_layout}}
-                                                       .dump(2) + "\n");
-        std::cout << tables_markdown(d) << "\ntables written to " << g.out.string() << " (tables.md, tables.html, table*.csv)\n";
+        const table_data d =
+            write_grid_tables(g, r.cells, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
         std::cerr << "elemental table: " << r.ran << " cells run, " << r.failed << " failed, in " << d.grid_wall_seconds << " s\n";
         if (r.failed) throw error("elemental.table.failed_cells", "some cells failed (failed.json in their directories); rerun to retry them");
     });
