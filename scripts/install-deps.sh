@@ -17,6 +17,7 @@ pkgs=(
   libcurl4-openssl-dev     # the OpenAI-compatible client
   libcpp-httplib-dev       # a real HTTP server for the client tests
   chromium                 # headless browser: the report test renders the HTML page
+  slurm-wlm slurmctld slurmd slurm-client munge  # tests/jobs_test: a one-node Slurm cluster on 127.0.0.1
 )
 need=()
 for p in "${pkgs[@]}"; do
