@@ -322,6 +322,7 @@ TEST_CASE("jobs on Slurm: a 4-job array and its merge job give the local runner'
     const json rec = read_json_file(out / m.jobs[victim].dir / m.jobs[victim].record());
     CHECK(rec["status"] == "done");
     CHECK(rec.contains("SLURM_ARRAY_JOB_ID"));
+    cluster.stop();  // before its directory (and the PID files in it) goes
     fs::remove_all(root);
 }
 #endif
