@@ -3,8 +3,9 @@
 // the sequential `elemental table`; with --candidate-jobs a run's replies and candidates are jobs
 // and its summary equals the in-process run's; on a real one-node Slurm cluster (munged,
 // slurmctld and slurmd started here on 127.0.0.1 by tests/slurm/local_cluster.sh), a 4-job array
-// and its merge job give the local runner's tables, also after one task was cancelled mid-run and
-// the manifest submitted again; and bad input (a manifest edited by hand or from another
+// and its merge job give the local runner's tables, also after one task was cancelled mid-run
+// (scancel) and the manifest submitted again, and that task then requeued mid-run (scontrol
+// requeue, as a preemption does); and bad input (a manifest edited by hand or from another
 // version, an index out of range, no sbatch) is one line naming the value, with a non-zero exit.
 // Budgets are tiny (seconds per job): these tests check plumbing and equality, not learning.
 #include <elemental/experiment/jobs.hpp>
@@ -52,7 +53,10 @@ const std::string cli = ELEMENTAL_CLI_PATH;
 // The smallest budget: one iteration of one sample, one IRL step of one PPO epoch on 64 worlds.
 const std::string smoke =
     R"('{"name": "smoke", "loop": {"iterations": 1, "samples": 1, "irl_iterations": 1, "policy_epochs": 1, "train_envs": 64, "eval_envs": 8}, "bc": {"epochs": 5}}')";
-const std::string grid4 = " table --tasks cartpole --methods random,irl,elemental,gt --seeds 1 -j 1 --budget " + smoke;
+// The 4-job grid: as small, but ELEMENTAL runs 2 x 2 candidates (a few seconds: long enough to be
+// caught running by scancel and scontrol requeue; the other rows do not read these two keys).
+const std::string grid4 =
+    R"( table --tasks cartpole --methods random,irl,elemental,gt --seeds 1 -j 1 --budget '{"name": "smoke4", "loop": {"iterations": 2, "samples": 2, "irl_iterations": 1, "policy_epochs": 1, "train_envs": 64, "eval_envs": 8}}')";
 
 /// A table's text without its wall-time lines (the one thing that differs between two runs).
 std::string without_wall_time(const std::string& text) {
@@ -258,7 +262,7 @@ TEST_CASE("jobs: bad input is one line naming the value and a non-zero exit") {
     fs::remove_all(root);
 }
 
-TEST_CASE("jobs on Slurm: a 4-job array and its merge job give the local runner's tables also after a task is cancelled mid-run") {
+TEST_CASE("jobs on Slurm: a 4-job array and its merge job give the local runner's tables also after a task is cancelled or requeued mid-run") {
     const fs::path root = temp_dir("slurm");
     local_cluster cluster(root / "cluster");
 
@@ -306,12 +310,30 @@ TEST_CASE("jobs on Slurm: a 4-job array and its merge job give the local runner'
     for (const auto& e : fs::directory_iterator(out / "jobs.slurm/logs")) logs += e.path().filename().string().find('_') != std::string::npos;
     CHECK(logs >= 4);
 
-    // Planning and submitting again submits only the cancelled job, then the merge.
+    // Planning and submitting again submits only the cancelled job, then the merge. That job is
+    // requeued by Slurm mid-run (as a preemption would): it starts again and resumes.
     const ran second = sh(submit, root, "submit2");
     CAPTURE(second.err);
     REQUIRE(second.rc == 0);
     CHECK(second.err.find("stage 0 (1 jobs, array " + std::to_string(victim) + ")") != std::string::npos);
+    const auto array2 = second.err.substr(second.err.find("): job ") + 7);
+    const std::string task2 = array2.substr(0, array2.find('\n')) + "_" + std::to_string(victim);
+    const fs::path log2 = out / "jobs.slurm/logs" / (task2 + ".log");
+    bool requeued = false;
+    for (int i = 0; i < 600 && !requeued; ++i) {
+        if (cluster.squeue("%i %T").find(task2 + " RUNNING") != std::string::npos && fs::exists(log2) &&
+            read_file(log2).find(": resuming") != std::string::npos) {
+            REQUIRE(sh(cluster.env + "scontrol requeue " + task2, root, "requeue").rc == 0);
+            requeued = true;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    REQUIRE(requeued);
     cluster.drain(180);
+    const std::string log = read_file(log2);
+    CAPTURE(log);
+    CHECK(log.find("DUE TO JOB REQUEUE") != std::string::npos);  // it was running when requeued
+    CHECK(log.find("restart 1") != std::string::npos);
     REQUIRE(fs::exists(out / "tables.md"));
     check_same_tables(root / "local", out);
     for (const char* row : {"random", "irl", "elemental", "gt"}) {
@@ -322,6 +344,7 @@ TEST_CASE("jobs on Slurm: a 4-job array and its merge job give the local runner'
     const json rec = read_json_file(out / m.jobs[victim].dir / m.jobs[victim].record());
     CHECK(rec["status"] == "done");
     CHECK(rec.contains("SLURM_ARRAY_JOB_ID"));
+    CHECK(rec.value("SLURM_RESTART_COUNT", "") == "1");
     cluster.stop();  // before its directory (and the PID files in it) goes
     fs::remove_all(root);
 }

@@ -53,7 +53,8 @@ chmod 0700 "$dir/munge-key"
 # Ports from the directory's name, so that two clusters (two test runs) do not meet.
 port=$((20000 + $(printf '%s' "$dir" | cksum | cut -d' ' -f1) % 20000))
 
-# munge: a key of our own and a socket in DIR (AuthInfo tells Slurm where it is).
+# munge: a key of our own and a socket in DIR (AuthInfo tells Slurm where it is; its cred_expire
+# is also how long a requeued job waits before it starts again: 5 s instead of 120).
 [ -f "$dir/munge-key/munge.key" ] || mungekey --create --keyfile="$dir/munge-key/munge.key" >/dev/null 2>&1 ||
   dd if=/dev/urandom of="$dir/munge-key/munge.key" bs=1024 count=1 status=none
 chmod 0600 "$dir/munge-key/munge.key"
@@ -70,7 +71,7 @@ SlurmUser=root
 SlurmdUser=root
 AuthType=auth/munge
 CredType=cred/munge
-AuthInfo=socket=$dir/munge/munge.socket
+AuthInfo=socket=$dir/munge/munge.socket,cred_expire=5
 StateSaveLocation=$dir/state
 SlurmdSpoolDir=$dir/spool
 SlurmctldPidFile=$dir/slurmctld.pid
