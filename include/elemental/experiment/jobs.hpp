@@ -157,14 +157,15 @@ inline double training_steps(const job_spec& j) {
 }
 
 /// Resources of a job. Time: the training steps at a conservative rate per environment thread
-/// (Cartpole trains at ~100k steps/s with 2 threads on the 2-core VM; the Bullet tasks with
-/// contacts are slower), times 3, plus 5 minutes for demonstrations, evaluation and the JIT.
-/// Memory: measured peak resident size of a job on that VM, with room (README, "Slurm").
+/// (a Cartpole ELEMENTAL cell at budget small, 2.95M steps, took 4-6 min with 2 threads on the
+/// shared 2-core VM at load 10, ~5k steps/s per thread; the Bullet tasks with contacts are
+/// slower), times 3, plus 5 minutes for demonstrations, evaluation and the JIT. Memory: a
+/// Cartpole job peaked at 160 MB there; 1 GB leaves room (README, "The grid as jobs").
 inline job_resources estimate_resources(const job_spec& j) {
     job_resources r;
     const int threads = config_section(j.config, "loop").value("threads", 2);
     r.cpus = std::max(1, threads);
-    const double per_thread = j.task == "cartpole" ? 40000.0 : 4000.0;
+    const double per_thread = j.task == "cartpole" ? 5000.0 : 1000.0;
     const double seconds = training_steps(j) / (per_thread * r.cpus);
     r.minutes = 5 + static_cast<int>(std::ceil(3.0 * seconds / 60.0));
     r.mem_mb = j.task == "cartpole" ? 1024 : 2048;
