@@ -69,7 +69,7 @@ std::string without_wall_time(const std::string& text) {
 
 /// The tables that hold results (cost.md and tables.html hold wall times in their cells).
 void check_same_tables(const fs::path& a, const fs::path& b) {
-    for (const char* f : {"table1.csv", "table2.csv", "table1.md", "table2.md", "execution_rate.csv"}) {
+    for (const char* f : {"table1.csv", "table1_eval.csv", "table2.csv", "table1.md", "table1_eval.md", "table2.md", "execution_rate.csv"}) {
         CAPTURE(f);
         REQUIRE(fs::exists(a / f));
         REQUIRE(fs::exists(b / f));
