@@ -60,7 +60,7 @@ void check_golden(const std::string& name, const std::string& got) {
 
 } // namespace
 
-TEST_CASE("the default prompt is the paper's: observation code, task text, the picture; no layout block") {
+TEST_CASE("the default prompt is the paper's: observation code, task text, the picture, no layout block") {
     const prompt_case c = initial_prompt<tasks::cartpole>("cartpole", "", false);
     check_golden("prompt_cartpole.txt", c.text);
     CHECK(c.has_image);
