@@ -46,6 +46,9 @@ foreach(src ${ELEMENTAL_TEST_SOURCES})
   doctest_discover_tests(test_${unit} TEST_PREFIX "${unit}: ")
 endforeach()
 
+# Every TEST_CASE runs under ctest: a ';' in its name would split it into tests that match nothing.
+add_test(NAME lint.test_case_names COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/lint_test_names.sh ${CMAKE_CURRENT_SOURCE_DIR})
+
 # Compile-must-fail cases (Eigen's failtest idea): each tests/fail/*.cpp must NOT compile.
 file(GLOB ELEMENTAL_FAIL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fail/*.cpp)
 foreach(src ${ELEMENTAL_FAIL_SOURCES})

@@ -193,7 +193,7 @@ TEST_CASE("toy loop: no weight normalisation changes only the renormalisation of
     fs::remove_all(db);
 }
 
-TEST_CASE("toy loop: no self-reflection never hands the feedback to the model; repairs still happen") {
+TEST_CASE("toy loop: no self-reflection never hands the feedback to the model, repairs still happen") {
     const auto da = temp_dir("refl_on"), db = temp_dir("refl_off");
     counting_reflector with, without_inner;
     counting_reflector* pw = &with;

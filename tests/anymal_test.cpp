@@ -57,7 +57,7 @@ TEST_CASE("spec: 48 observations in IsaacGym's order, 12 actions, the observatio
     CHECK(src.find("elemental:observation") == std::string::npos);
 }
 
-TEST_CASE("config: reference defaults; bad values name the key") {
+TEST_CASE("config: reference defaults, bad values name the key") {
     const auto c = tasks::anymal_config::from_json(json::object());
     CHECK(c.kp == 85.0);
     CHECK(c.kd == 2.0);
@@ -72,7 +72,7 @@ TEST_CASE("config: reference defaults; bad values name the key") {
     CHECK_THROWS_AS(tasks::anymal_config::from_json(json{{"stiffness", 1}}), config_error);
 }
 
-TEST_CASE("model: robots.md's collapsed masses; joint anchors, axes and feet where the URDF puts them") {
+TEST_CASE("model: robots.md's collapsed masses, joint anchors, axes and feet where the URDF puts them") {
     const tasks::anymal_config cfg;
     anymal w(cfg, anymal::make_spec(cfg));
     CHECK(w.total_mass() == doctest::Approx(52.135).epsilon(1e-4));

@@ -76,7 +76,7 @@ TEST_CASE("config: reference defaults, range errors name the key and the value")
     CHECK_THROWS_AS(tasks::ballbalance_config::from_json(json{{"no_such_key", 1}}), config_error);
 }
 
-TEST_CASE("model: the reference's masses and start geometry; feet on their anchors") {
+TEST_CASE("model: the reference's masses and start geometry, feet on their anchors") {
     const tasks::ballbalance_config cfg;
     ballbalance w(cfg, ballbalance::make_spec(cfg));
     CHECK(w.robot_mass() == doctest::Approx(4.4862).epsilon(1e-3));
@@ -244,7 +244,7 @@ TEST_CASE("actions: knee targets move 0.2 rad per step at full action and stop a
     CHECK(w.knee_target(2) == doctest::Approx(1.1));
 }
 
-TEST_CASE("knee drive: the implicit PD holds and tracks a target; the same gains as an explicit torque explode") {
+TEST_CASE("knee drive: the implicit PD holds and tracks a target, the same gains as an explicit torque explode") {
     tasks::ballbalance_config cfg;
     ballbalance w(cfg, ballbalance::make_spec(cfg));
     w.place_ball(btVector3(5, 0, -5), btVector3(0, 0, 0)); // out of the way

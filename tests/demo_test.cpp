@@ -121,7 +121,7 @@ TEST_CASE("rollout of a balancing controller: full episodes, consistent arrays")
     }
 }
 
-TEST_CASE("sampled actions through policy_from are seeded; a policy without sample() is refused") {
+TEST_CASE("sampled actions through policy_from are seeded, a policy without sample() is refused") {
     struct noisy {
         void act(const Eigen::MatrixXf& o, Eigen::MatrixXf& a) { a.setZero(o.rows() ? 1 : 0, o.cols()); }
         void sample(const Eigen::MatrixXf& o, Eigen::MatrixXf& a, rng& g) {
@@ -340,7 +340,7 @@ TEST_CASE("composer: even sampling, fainter earlier frames, premultiplied edges,
     CHECK_THROWS_AS(demo::superimpose(bg, {render::image(3, 1)}), config_error);
 }
 
-TEST_CASE("visual demo of the cartpole: cart and pole plainly visible, nothing clipped; keyframes tile") {
+TEST_CASE("visual demo of the cartpole: cart and pole plainly visible, nothing clipped, keyframes tile") {
     rollout_options ro;
     ro.num_demos = 2;
     ro.seed = 3;
@@ -383,7 +383,7 @@ TEST_CASE("visual demo of the cartpole: cart and pole plainly visible, nothing c
 }
 
 #ifdef ELEMENTAL_CLI_PATH
-TEST_CASE("`elemental demos` writes five demonstrations and the pictures; the same seed, the same bytes") {
+TEST_CASE("`elemental demos` writes five demonstrations and the pictures, the same seed, the same bytes") {
     const std::string cli = ELEMENTAL_CLI_PATH;
     REQUIRE_FALSE(cli.empty());
     const fs::path a = scratch("cli_a"), b = scratch("cli_b"), c = scratch("cli_c"), l = scratch("cli_linear");

@@ -45,7 +45,7 @@ bool no_children_left() { return ::waitpid(-1, nullptr, WNOHANG) == -1 && errno 
 
 } // namespace
 
-TEST_CASE("sha256 matches the FIPS 180-2 test vector; framed fields do not collide") {
+TEST_CASE("sha256 matches the FIPS 180-2 test vector, framed fields do not collide") {
     CHECK(sha256_hex("abc") == "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
     CHECK(sha256().field("ab").field("c").hex() != sha256().field("a").field("bc").hex());
 }
@@ -66,7 +66,7 @@ TEST_CASE("the cache lives in $XDG_CACHE_HOME/elemental, else ~/.cache/elemental
     else ::unsetenv("HOME");
 }
 
-TEST_CASE("cold compile, then a cache hit with the same key; the layout of the cache") {
+TEST_CASE("cold compile, then a cache hit with the same key, the layout of the cache") {
     const jit_compiler jit;
     const auto cold = jit.compile(feature_contract(), cartpole_source(), 4);
     REQUIRE(cold.ok());

@@ -62,7 +62,7 @@ TEST_CASE("two blocks that both define the function: the last (the revision) win
     CHECK(r.source == fn_b);
 }
 
-TEST_CASE("a helper block that the function uses is prepended; an unrelated block is not") {
+TEST_CASE("a helper block that the function uses is prepended, an unrelated block is not") {
     const std::string helper = "inline float speed(const float* o) { return std::abs(o[1]); }\n"
                                "constexpr float scale = 0.5f;\n";
     const std::string unrelated = "float unused_helper(float x) { return x; }\n";
@@ -110,7 +110,7 @@ TEST_CASE("no code block at all: a clear diagnostic") {
     CHECK(extract_code("").diag.tag == "elemental.extract.no_code_block");
 }
 
-TEST_CASE("prose around unfenced code is refused; bare source (a .cpp file) is taken whole") {
+TEST_CASE("prose around unfenced code is refused, bare source (a .cpp file) is taken whole") {
     const auto prose = extract_code("Sure! Here it is:\n" + fn_a + "Hope that helps.");
     CHECK(prose.diag.tag == "elemental.extract.no_code_block");
     const auto bare = extract_code(inc + fn_a);
@@ -157,7 +157,7 @@ TEST_CASE("CRLF and CR line endings, a byte-order mark, NUL bytes") {
     CHECK(extract_code(std::string("```cpp\n") + std::string(1, '\0') + fn_a + "```").ok());
 }
 
-TEST_CASE("<think> drafts are ignored; the answer after them is used") {
+TEST_CASE("<think> drafts are ignored, the answer after them is used") {
     const auto r = extract_code("<think>\nMaybe:\n```cpp\n" + fn_b + "```\nno, better a.\n</think>\nAnswer:\n```cpp\n" + fn_a +
                                 "```\n");
     REQUIRE(r.ok());
@@ -184,7 +184,7 @@ TEST_CASE("inline code with triple backticks is not a fence") {
     CHECK(r.source == fn_a);
 }
 
-TEST_CASE("qualifiers between the parameter list and the body; a function-try-block is not a definition we need") {
+TEST_CASE("qualifiers between the parameter list and the body, a function-try-block is not a definition we need") {
     const std::string s = "void compute_feature(const float* obs_buf, elemental::Features& f) noexcept\n{\n  f(\"a\") = 1;\n}\n";
     CHECK(extract_code("```cpp\n" + s + "```").source == s);
 }
@@ -205,7 +205,7 @@ TEST_CASE("the reward contract's function is found by its own name") {
 
 // ---- source checks ---------------------------------------------------------------------------
 
-TEST_CASE("allowed includes pass; any other include names the header and the line") {
+TEST_CASE("allowed includes pass, any other include names the header and the line") {
     CHECK(check_source("#include <cmath>\n#include <algorithm>\n#include <array>\n#include <limits>\n"
                        "#include <elemental/feature_api.hpp>\n#include \"elemental/feature_api.hpp\"\n" + fn_a)
               .ok());
@@ -330,7 +330,7 @@ TEST_CASE("fuzz: random replies never crash the extractor or the checks (fixed s
     CHECK(failed > 100);
 }
 
-TEST_CASE("pathological replies stay linear (they finish; no timing asserted)") {
+TEST_CASE("pathological replies stay linear (they finish, no timing asserted)") {
     const std::size_t n = 900000;
     std::string quotes;
     while (quotes.size() < n) quotes += "1'";

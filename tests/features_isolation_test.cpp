@@ -235,7 +235,7 @@ TEST_CASE("a hang on a state the probe never saw: killed at the wall-clock limit
     }
 }
 
-TEST_CASE("blocks larger than the shared memory go in several round trips; a crash is placed in the whole batch") {
+TEST_CASE("blocks larger than the shared memory go in several round trips, a crash is placed in the whole batch") {
     auto cand = build(reply_with("f(\"s\") = obs_buf[0] * obs_buf[1] + obs_buf[3];\n"
                                  "if (obs_buf[2] > 100) *(volatile int*)nullptr = 1;"));
     REQUIRE_MESSAGE(cand.ok(), cand.diag.str());
@@ -274,7 +274,7 @@ TEST_CASE("in_process is the explicit choice: same values, loaded into this proc
     CHECK(a == b);
 }
 
-TEST_CASE("a worker that cannot load its module is a load error; no worker is left behind") {
+TEST_CASE("a worker that cannot load its module is a load error, no worker is left behind") {
     const auto c = jit().compile(feature_contract(), tasks::cartpole_features::source(), 4);
     REQUIRE(c.ok());
     CHECK_THROWS_AS(feature_module(c.module_path, 5, {"a"}), load_error);

@@ -207,7 +207,7 @@ TEST_CASE("names that change between calls: a different name, or a different num
     CHECK_MESSAGE(copy.ok(), copy.diag.str());
 }
 
-TEST_CASE("no features; more than 64 features") {
+TEST_CASE("no features, more than 64 features") {
     const auto none = build(reply_with("(void)obs_buf; (void)f;"));
     CHECK(none.diag.tag == "elemental.probe.no_features");
     std::string body;

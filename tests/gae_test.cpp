@@ -35,7 +35,7 @@ TEST_CASE("GAE on two worlds x three steps: a failure, a timeout with bootstrap"
     CHECK((ret - (adv + values)).cwiseAbs().maxCoeff() == 0.0f);
 }
 
-TEST_CASE("lambda = 1 and no dones gives discounted returns minus values; lambda = 0 gives TD errors") {
+TEST_CASE("lambda = 1 and no dones gives discounted returns minus values, lambda = 0 gives TD errors") {
     const float gamma = 0.5f;
     Eigen::MatrixXf rewards(1, 3), values(1, 3), dones = Eigen::MatrixXf::Zero(1, 3), adv(1, 3), ret(1, 3);
     Eigen::VectorXf last(1);

@@ -88,7 +88,7 @@ TEST_CASE("gradients match central finite differences") {
     }
 }
 
-TEST_CASE("a pass on the first n columns of a larger workspace equals a pass sized n; accumulate adds") {
+TEST_CASE("a pass on the first n columns of a larger workspace equals a pass sized n, accumulate adds") {
     rng g(3);
     mlp net(4, {8}, 2, activation::elu);
     net.init(g);

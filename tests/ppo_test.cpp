@@ -215,7 +215,7 @@ TEST_CASE("Cartpole on the ground-truth reward: episodes get much longer in 30 e
     CHECK(rep.final_episode_length > 3 * rep.epoch_episode_length.front());
 }
 
-TEST_CASE("same seed and thread count: identical; another seed: different") {
+TEST_CASE("same seed and thread count: identical, another seed: different") {
     auto run = [](std::uint64_t seed) {
         cartpole_env env({}, {.num_envs = 48, .threads = 2, .seed = seed});
         ppo_config cfg;
@@ -230,7 +230,7 @@ TEST_CASE("same seed and thread count: identical; another seed: different") {
     CHECK(a.first["actor"] != c.first["actor"]);
 }
 
-TEST_CASE("to_json / from_json round trip; bad policy files are io_errors naming the problem") {
+TEST_CASE("to_json / from_json round trip, bad policy files are io_errors naming the problem") {
     cartpole_env env({}, {.num_envs = 32, .threads = 1, .seed = 1});
     ppo p(4, 1, {}, 1);
     p.train(env, gt_reward, {2}); // non-trivial normalisers
@@ -259,7 +259,7 @@ TEST_CASE("to_json / from_json round trip; bad policy files are io_errors naming
     CHECK_THROWS_WITH_AS(ppo::from_json(bad), doctest::Contains("ppo.gamma"), config_error);
 }
 
-TEST_CASE("numerical trouble is reported, not thrown; misuse is an error") {
+TEST_CASE("numerical trouble is reported, not thrown, misuse is an error") {
     cartpole_env env({}, {.num_envs = 16, .threads = 1, .seed = 2});
     ppo p(4, 1, {}, 2);
     const reward_fn nan_reward = [](const step_batch& b, Eigen::VectorXf& r) {
@@ -331,7 +331,7 @@ std::pair<int, std::string> run_command(const std::string& cmd) {
 
 } // namespace
 
-TEST_CASE("elemental train / eval: the files they write; bad input gets one clear line and a non-zero exit") {
+TEST_CASE("elemental train / eval: the files they write, bad input gets one clear line and a non-zero exit") {
     const std::string cli = ELEMENTAL_CLI_PATH;
     if (cli.empty()) {
         MESSAGE("the elemental command is not built: skipped");

@@ -63,7 +63,7 @@ TEST_CASE("spec: 21 observations in IsaacGym's order, 12 actions, the observatio
     CHECK(src.find("elemental:observation") == std::string::npos);
 }
 
-TEST_CASE("config: reference defaults; bad values name the key") {
+TEST_CASE("config: reference defaults, bad values name the key") {
     const auto c = tasks::quadcopter_config::from_json(json::object());
     CHECK(c.kp == 1000.0);
     CHECK(c.max_thrust == 2.0);
@@ -92,7 +92,7 @@ TEST_CASE("model: the reference's masses and rotor positions") {
     }
 }
 
-TEST_CASE("reset: position, joint angles and rest within the reference's ranges; thrusts 0, targets at the joints") {
+TEST_CASE("reset: position, joint angles and rest within the reference's ranges, thrusts 0, targets at the joints") {
     quad_env env({}, {.num_envs = 64, .threads = 1, .seed = 2});
     const Eigen::MatrixXf obs = env.reset();
     for (int i = 0; i < 64; ++i) {
@@ -196,7 +196,7 @@ TEST_CASE("termination: farther than 3 m from the target, or below 0.3 m") {
     }
 }
 
-TEST_CASE("actions: thrust moves 2 N per step and stays in [0, 2] N; joint targets 0.25 rad per step within +-30 deg") {
+TEST_CASE("actions: thrust moves 2 N per step and stays in [0, 2] N, joint targets 0.25 rad per step within +-30 deg") {
     const tasks::quadcopter_config cfg;
     quadcopter w(cfg, quadcopter::make_spec(cfg));
     std::array<double, 8> zero{};
@@ -290,7 +290,7 @@ TEST_CASE("physics: rolling every rotor the same way turns the body about z, the
     CHECK(v.body().getBaseOmega().z() == doctest::Approx(-wz).epsilon(1e-3));
 }
 
-TEST_CASE("drives: the implicit PD holds a joint at its target; the same spring as an explicit torque chatters") {
+TEST_CASE("drives: the implicit PD holds a joint at its target, the same spring as an explicit torque chatters") {
     tasks::quadcopter_config cfg;
     std::array<float, 12> a{};
     for (int j = 0; j < 8; ++j) a[static_cast<std::size_t>(j)] = 0.4f; // targets +0.1 rad

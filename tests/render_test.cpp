@@ -190,7 +190,7 @@ TEST_CASE("supersampling keeps a 4 cm pole visible when the camera is far away")
     CHECK(hits == rows);
 }
 
-TEST_CASE("every supported shape is drawn where it is, in its colour; planes become the checker ground") {
+TEST_CASE("every supported shape is drawn where it is, in its colour, planes become the checker ground") {
     std::vector<std::unique_ptr<btRigidBody>> keep; // outlives the world that references them
     bullet_world w;
     auto* plane = w.own(std::make_unique<btStaticPlaneShape>(btVector3(0, 0, 1), 0.0));

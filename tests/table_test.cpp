@@ -97,7 +97,7 @@ TEST_CASE("budgets: presets, inline JSON, files, per-task overrides, bad keys") 
     CHECK_THROWS_WITH(table_budget::parse("{nope"), doctest::Contains("not valid JSON"));
 }
 
-TEST_CASE("the grid: offline aliases with their ELEMENTAL dependency; Table 3 cells only for ant") {
+TEST_CASE("the grid: offline aliases with their ELEMENTAL dependency, Table 3 cells only for ant") {
     const std::vector<std::uint64_t> seeds = {42};
     const auto offline = plan_grid({"cartpole"}, {"no_visual", "gt"}, seeds, false);
     REQUIRE(offline.size() == 3);
@@ -119,7 +119,7 @@ TEST_CASE("the grid: offline aliases with their ELEMENTAL dependency; Table 3 ce
     CHECK_THROWS_WITH(find_row("dagger"), doctest::Contains("\"dagger\" is not one of: all, random"));
 }
 
-TEST_CASE("a cell is read from its run directory; unfinished and failed cells say so") {
+TEST_CASE("a cell is read from its run directory, unfinished and failed cells say so") {
     const fs::path root = temp_dir("cells");
     const fs::path d = cell_dir(root, "ant", "backward", "eureka", 3);
     CHECK(d == root / "ant" / "backward" / "eureka" / "seed3");

@@ -189,7 +189,7 @@ TEST_CASE("a resumed recording serves what it already has and records the rest")
     }
 }
 
-TEST_CASE("the request hash covers the settings; a changed config still replays its own exchanges") {
+TEST_CASE("the request hash covers the settings, a changed config still replays its own exchanges") {
     int calls = 0;
     const auto p1 = counting_backend(&calls, 1.0).request_params();
     const auto p2 = counting_backend(&calls, 0.7).request_params();

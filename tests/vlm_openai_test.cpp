@@ -131,7 +131,7 @@ TEST_CASE("success with an image: data URI with detail, settings, key header, us
     h.check_logs_clean();
 }
 
-TEST_CASE("max_completion_tokens and seed are sent when asked; an unknown model is marked unpriced") {
+TEST_CASE("max_completion_tokens and seed are sent when asked, an unknown model is marked unpriced") {
     fake_openai_server server([](const auto& req, httplib::Response& res, int) {
         const bool ok = req.body.contains("max_completion_tokens") && !req.body.contains("max_tokens") && req.body.at("seed") == 42;
         res.status = ok ? 200 : 400;
@@ -219,7 +219,7 @@ TEST_CASE("n ignored (Ollama returns one choice): asked again until n choices ar
     CHECK(b.n_support() == "single");
 }
 
-TEST_CASE("429 with Retry-After: 1 s, then success; the wait is the server's") {
+TEST_CASE("429 with Retry-After: 1 s, then success, the wait is the server's") {
     fake_openai_server server([](const auto&, httplib::Response& res, int i) {
         if (i == 0) {
             res.status = 429;
@@ -509,7 +509,7 @@ TEST_CASE("a quota error (429 insufficient_quota) is not retried") {
     CHECK(h.sleeps.empty());
 }
 
-TEST_CASE("400, 403 and 404 are not retried; a wrong base URL says so") {
+TEST_CASE("400, 403 and 404 are not retried, a wrong base URL says so") {
     for (int status : {400, 403, 404}) {
         CAPTURE(status);
         fake_openai_server server([status](const auto&, httplib::Response& res, int) {
@@ -554,7 +554,7 @@ TEST_CASE("bad input is refused before anything is sent") {
     CHECK(server.request_count() == 0);
 }
 
-TEST_CASE("options from config and environment; keys stay out of configs and names") {
+TEST_CASE("options from config and environment, keys stay out of configs and names") {
     auto env = [](const std::string& k) -> std::optional<std::string> {
         if (k == "OPENAI_BASE_URL") return std::string("http://localhost:11434/v1");
         if (k == "OPENAI_API_KEY") return k_key;
@@ -668,7 +668,7 @@ TEST_CASE("a reply larger than max_reply_bytes is refused") {
     CHECK(server.request_count() == 1);
 }
 
-TEST_CASE("an event stream sent although stream=false is assembled; an HTML page gets a base_url hint") {
+TEST_CASE("an event stream sent although stream=false is assembled, an HTML page gets a base_url hint") {
     fake_openai_server server([](const auto& req, httplib::Response& res, int i) {
         CHECK(req.body.at("stream") == false);
         if (i == 0) {
@@ -692,7 +692,7 @@ TEST_CASE("an event stream sent although stream=false is assembled; an HTML page
     CHECK(contains(what, "/v1"));
 }
 
-TEST_CASE("a pasted endpoint URL and a key with a trailing newline still work; missing usage is unpriced") {
+TEST_CASE("a pasted endpoint URL and a key with a trailing newline still work, missing usage is unpriced") {
     fake_openai_server server([](const auto& req, httplib::Response& res, int) {
         const bool ok = req.authorization == "Bearer " + k_key;
         res.status = ok ? 200 : 401;
