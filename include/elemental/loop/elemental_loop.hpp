@@ -18,6 +18,7 @@
 #include <elemental/irl/algorithm1.hpp>
 #include <elemental/irl/maxent.hpp>
 #include <elemental/loop/feedback.hpp>
+#include <elemental/loop/human_note.hpp>
 #include <elemental/loop/protocol.hpp>
 #include <elemental/loop/results.hpp>
 #include <elemental/util/config.hpp>
@@ -151,6 +152,8 @@ struct loop_callbacks {
     log_fn log;
     /// Called after each candidate, finished or loaded from the run directory.
     std::function<void(const candidate_result&)> on_candidate;
+    /// A person's note before each reflection not recorded yet (loop/human_note.hpp); empty: none.
+    note_provider human_note;
 };
 
 template <class Env, class FeatureFn, class PolicyOptimizer, class Reflector>
@@ -202,13 +205,15 @@ public:
         // Each iteration's best by the configured selection; the next iteration reflects on it.
         protocol_result r = run_iterations(
             dir_, cfg_.iterations, cfg_.samples,
-            [this](int it, const std::string& rep, const std::string& f) { return replies(it, rep, f); },
+            [this](int it, const std::string& rep, const std::string& f, const std::string& note) {
+                return replies(it, rep, with_human_note(parts_.reflector.prompts(), f, note));
+            },
             [this](int it, int s, const std::string& reply) {
                 candidate_result c = candidate(it, s, reply);
                 if (hooks_.on_candidate) hooks_.on_candidate(c);
                 return c;
             },
-            [this](const candidate_result& a, const candidate_result& b) { return selection_.better(a, b); });
+            [this](const candidate_result& a, const candidate_result& b) { return selection_.better(a, b); }, hooks_.human_note);
         if (r.best)
             for (const char* f : {"policy.json", "policy.png"})
                 if (dir_.exists(r.best->dir + "/" + f)) dir_.write(f, dir_.read(r.best->dir + "/" + f));

@@ -224,13 +224,16 @@ public:
         // EUREKA reflects on the fittest sample of the current iteration.
         protocol_result r = run_iterations(
             dir_, cfg_.iterations, cfg_.samples,
-            [this](int it, const std::string& rep, const std::string& f) { return replies(it, rep, f); },
+            [this](int it, const std::string& rep, const std::string& f, const std::string& note) {
+                return replies(it, rep, with_human_note(parts_.reflector.prompts(), f, note));
+            },
             [this](int it, int s, const std::string& reply) {
                 candidate_result c = candidate(it, s, reply);
                 if (hooks_.on_candidate) hooks_.on_candidate(c);
                 return c;
             },
-            [](const candidate_result& a, const candidate_result& b) { return select_by_gt_success::better(a, b); });
+            [](const candidate_result& a, const candidate_result& b) { return select_by_gt_success::better(a, b); },
+            hooks_.human_note);
         if (r.best)
             for (const char* f : {"policy.json", "policy.png", "reward.cpp"})
                 if (dir_.exists(r.best->dir + "/" + f)) dir_.write(f, dir_.read(r.best->dir + "/" + f));

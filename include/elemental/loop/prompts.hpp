@@ -46,9 +46,11 @@ inline std::string fill_template(const std::string& tmpl, const std::map<std::st
     return out;
 }
 
-/// The five prompt templates.
+/// The prompt templates: the paper's five, and the block a person's note is given under
+/// (human_note.txt; loop/human_note.hpp), used only when a run has a note.
 struct prompt_set {
     std::string system, initial_user, code_output, reflection, repair;
+    std::string human_note;
 
     static prompt_set load(const std::filesystem::path& dir = data_root() / "prompts") {
         prompt_set p;
@@ -57,6 +59,10 @@ struct prompt_set {
         p.code_output = read_file(dir / "code_output.txt");
         p.reflection = read_file(dir / "reflection.txt");
         p.repair = read_file(dir / "repair.txt");
+        // A prompt directory of its own (prompts/eureka) may leave the note's block to the main one.
+        const auto note = std::filesystem::exists(dir / "human_note.txt") ? dir / "human_note.txt"
+                                                                          : data_root() / "prompts" / "human_note.txt";
+        if (std::filesystem::exists(note)) p.human_note = read_file(note);
         return p;
     }
 };

@@ -8,6 +8,7 @@
 ///   feedback) -> one candidate_result per reply -> the best usable one by the selection -> the
 ///   code execution rates -> iter_<i>/summary.json.
 #include <elemental/concepts.hpp>
+#include <elemental/loop/human_note.hpp>
 #include <elemental/loop/prompts.hpp>
 #include <elemental/loop/results.hpp>
 #include <elemental/util/error.hpp>
@@ -18,6 +19,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -184,23 +186,40 @@ struct unit_scope_reached : std::exception {
     [[nodiscard]] const char* what() const noexcept override { return "the job's unit is recorded"; }
 };
 
-/// Runs the protocol: `replies(it, best_reply, best_feedback)` gives the iteration's replies,
+/// Runs the protocol: `replies(it, best_reply, best_feedback, note)` gives the iteration's
+/// replies (`note`: a person's note on the reflection, "" when none; loop/human_note.hpp),
 /// `candidate(it, s, reply)` one candidate's result, `better(a, b)` the selection; each
-/// iteration's summary is written to iter_<it>/summary.json. Honours `unit_scope::current()`.
+/// iteration's summary is written to iter_<it>/summary.json. `notes` is asked before each
+/// reflection that is not recorded yet. A `replies` that takes three arguments runs without
+/// notes. Honours `unit_scope::current()`.
 template <class Replies, class Candidate, class Better>
 protocol_result run_iterations(const run_dir& dir, int iterations, int samples, Replies&& replies, Candidate&& candidate,
-                               Better&& better) {
+                               Better&& better, const note_provider& notes = {}) {
+    constexpr bool takes_note =
+        std::is_invocable_v<Replies&, int, const std::string&, const std::string&, const std::string&>;
     protocol_result out;
-    std::string best_reply, best_feedback;
+    std::string best_reply, best_feedback, best_dir;
     const unit_scope scope = unit_scope::current();
     for (int it = 0; it < iterations; ++it) {
         if (scope.active() && !scope.is_replies(it) && !dir.exists(unit_name(it) + "/replies.json"))
             throw error("elemental.jobs.not_ready", dir.path(unit_name(it)).string() +
                                                         ": the replies of this iteration are not recorded (its replies job has not finished)");
-        const std::vector<std::string> rs = replies(it, best_reply, best_feedback);
+        const std::string note =
+            it > 0 && !best_reply.empty() ? note_for_iteration(dir, it, best_dir, best_feedback, notes) : std::string();
+        const std::vector<std::string> rs = [&] {
+            if constexpr (takes_note) {
+                return replies(it, best_reply, best_feedback, note);
+            } else {
+                if (!note.empty())
+                    throw config_error("elemental.feedback.unsupported", "this loop's replies take no note from a person (" +
+                                                                             note_file(it) + ")");
+                return replies(it, best_reply, best_feedback);
+            }
+        }();
         if (scope.is_replies(it)) throw unit_scope_reached{};
         iteration_result ir;
         ir.iteration = it;
+        ir.note = note;
         int usable = 0, usable_first = 0;
         for (int s = 0; s < samples; ++s) {
             if (scope.active() && !scope.is_candidate(it, s) && !dir.exists(unit_name(it, s) + "/result.json")) {
@@ -223,6 +242,7 @@ protocol_result run_iterations(const run_dir& dir, int iterations, int samples, 
             const candidate_result& b = ir.candidates[static_cast<std::size_t>(ir.best_sample)];
             best_reply = dir.read(b.dir + "/reply.txt");
             best_feedback = dir.read(b.dir + "/feedback.txt");
+            best_dir = b.dir;
             if (!out.best || better(b, *out.best)) out.best = b;
         }
         dir.write_json(unit_name(it) + "/summary.json", ir.to_json());

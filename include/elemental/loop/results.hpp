@@ -195,15 +195,20 @@ struct iteration_result {
     std::vector<candidate_result> candidates;
     int best_sample = -1; ///< -1: no usable candidate
     double code_execution_rate = 0, code_execution_rate_first_try = 0;
+    /// A person's note that went into this iteration's reflection (loop/human_note.hpp); "" = none,
+    /// and then absent from the JSON, so a run without notes keeps its files.
+    std::string note;
 
     [[nodiscard]] json to_json() const {
         json c = json::array();
         for (const auto& x : candidates) c.push_back(x.to_json());
-        return {{"iteration", iteration},
-                {"candidates", c},
-                {"best_sample", best_sample},
-                {"code_execution_rate", code_execution_rate},
-                {"code_execution_rate_first_try", code_execution_rate_first_try}};
+        json j = {{"iteration", iteration},
+                  {"candidates", c},
+                  {"best_sample", best_sample},
+                  {"code_execution_rate", code_execution_rate},
+                  {"code_execution_rate_first_try", code_execution_rate_first_try}};
+        if (!note.empty()) j["note"] = note;
+        return j;
     }
     static iteration_result from_json(const json& j) {
         iteration_result r;
@@ -212,6 +217,7 @@ struct iteration_result {
         r.best_sample = j.value("best_sample", -1);
         r.code_execution_rate = num_from(j.value("code_execution_rate", json()));
         r.code_execution_rate_first_try = num_from(j.value("code_execution_rate_first_try", json()));
+        r.note = j.value("note", std::string());
         return r;
     }
 };
