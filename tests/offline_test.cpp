@@ -1,7 +1,10 @@
 #include <elemental/loop/feedback.hpp>
+#include <elemental/loop/human_note.hpp>
 #include <elemental/vlm/offline/features.hpp>
 
 #include <doctest/doctest.h>
+
+#include <algorithm>
 
 using namespace elemental;
 
@@ -193,4 +196,44 @@ TEST_CASE("offline reflection: tip 3 reads a weight by its share of the reward's
     const auto v3 = vlm::parse_offline_spec(reflect_with(three(0.0, 0.999, 0.001)));
     REQUIRE(v3.size() == 2);
     CHECK(v3[0].name == "speed_smallness");
+}
+
+TEST_CASE("offline reflection reads a person's directives: drop, keep and rescale win over the tips, other lines are reported") {
+    vlm::offline_backend b(toy_spec(), toy_demo());
+    vlm::conversation c{vlm::text_message("system", "sys"), vlm::text_message("user", "write features")};
+    const std::string first = b.complete(c, 1).choices[0].text;
+    const auto fs = vlm::parse_offline_spec(first);
+    REQUIRE(fs.size() >= 4);
+    feedback_data d;
+    for (const auto& f : fs) d.names.push_back(f.name);
+    const auto n = static_cast<Eigen::Index>(fs.size());
+    d.demo_means = Eigen::VectorXd::Constant(n, 0.9);
+    d.policy_means = Eigen::VectorXd::Constant(n, 0.88);
+    d.policy_means(1) = 0.2;  // feature 1 mismatched: tip 2a would rescale it
+    d.weights = Eigen::VectorXd::Constant(n, 0.2);
+    d.weights(0) = 0.001;     // feature 0 near zero: tip 3 would drop it
+    d.weights(3) = 0.9;       // feature 3 weighs most
+    const auto p = prompt_set::load(std::filesystem::path(ELEMENTAL_SOURCE_DIR) / "prompts");
+    const std::string note = "The learned cart drifts.\n- drop `" + fs[3].name + "`\n* Keep: " + fs[0].name + "\nrescale " + fs[1].name +
+                             " x3\ndrop no_such_feature\nrescale " + fs[2].name + " -1\n";
+    c.push_back(vlm::text_message("assistant", first));
+    c.push_back(vlm::text_message("user", with_human_note(p, format_feedback(p, d), note)));
+    const auto r = b.complete(c, 3);
+    for (int k = 0; k < 3; ++k) {
+        const auto v = vlm::parse_offline_spec(r.choices[k].text);
+        for (const auto& f : v) CHECK(f.name != fs[3].name);                         // dropped, as asked
+        CHECK(named(v, fs[0].name).scale[0] == doctest::Approx(fs[0].scale[0]));     // kept as it was
+        CHECK(named(v, fs[1].name).scale[0] == doctest::Approx(3 * fs[1].scale[0])); // rescaled x3, not by tip 2a
+        const std::string& t = r.choices[k].text;
+        CHECK(t.find("dropped, as the person's note asks (drop " + fs[3].name + ")") != std::string::npos);
+        CHECK(t.find("the note names no_such_feature, which the previous function does not have") != std::string::npos);
+        CHECK(t.find("not read (the offline engineer reads only drop / keep / rescale lines): The learned cart drifts.") != std::string::npos);
+        CHECK(t.find("not read (the offline engineer reads only drop / keep / rescale lines): rescale " + fs[2].name + " -1") !=
+              std::string::npos);
+    }
+    // Without the note the same feedback keeps feature 3 and drops feature 0 (tip 3).
+    c.back() = vlm::text_message("user", format_feedback(p, d));
+    const auto plain = vlm::parse_offline_spec(b.complete(c, 1).choices[0].text);
+    CHECK(std::any_of(plain.begin(), plain.end(), [&](const vlm::offline_feature& f) { return f.name == fs[3].name; }));
+    CHECK(std::none_of(plain.begin(), plain.end(), [&](const vlm::offline_feature& f) { return f.name == fs[0].name; }));
 }

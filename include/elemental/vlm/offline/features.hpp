@@ -25,6 +25,12 @@
 ///   differ a lot (sample 0 widens, sample 1 narrows); sample 2 rewrites the form of mismatched
 ///   features (linear -> Gaussian -> Cauchy -> linear; margins stay Gaussian/Cauchy) and adds
 ///   linear variants for directional quantities (tip 2b).
+/// - a person's note (loop/human_note.hpp), when the reflection carries one: the engineer reads
+///   only its directive lines, one per line, case-insensitive, a Markdown bullet and backquotes
+///   allowed: `drop NAME` (leave the feature out), `keep NAME` (keep it as it is: no tip drops,
+///   rescales or rewrites it), `rescale NAME FACTOR` (multiply its scale by FACTOR > 0, instead of
+///   tip 2a). They apply to every sample of the reflection and win over the tips; the reply's
+///   prose says which lines it applied and which it did not read (a VLM reads the note as prose).
 /// Every source carries its own machine-readable spec in `// offline-spec:` lines, from which the
 /// reflection step rebuilds what it wrote before.
 #include <elemental/sim/task_spec.hpp>
@@ -36,8 +42,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
+#include <cctype>
 #include <map>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -224,6 +233,61 @@ inline parsed_feedback parse_feedback_text(const std::string& text) {
     return p;
 }
 
+/// The directives of a person's note the offline engineer reads (see the file comment).
+struct note_directives {
+    std::set<std::string> drop, keep;
+    std::map<std::string, float> rescale;
+    std::vector<std::string> applied_lines, unread_lines; ///< the note's non-blank lines, read or not
+    [[nodiscard]] bool any() const { return !drop.empty() || !keep.empty() || !rescale.empty(); }
+};
+
+/// The note inside a reflection message: the lines between the heading of prompts/human_note.txt
+/// ("Feedback from a person ...") and its closing `"""`; "" when the message has none.
+inline std::string find_human_note(const std::string& message) {
+    const auto head = message.find("\nFeedback from a person");
+    if (head == std::string::npos) return "";
+    const auto open = message.find("\n\"\"\"\n", head + 1);
+    if (open == std::string::npos) return "";
+    const auto close = message.find("\n\"\"\"", open + 4);
+    if (close == std::string::npos) return "";
+    return message.substr(open + 5, close - open - 5 + 1);
+}
+
+/// Reads the directive lines of a note; other lines are prose the engineer does not read.
+inline note_directives parse_note_directives(const std::string& note) {
+    note_directives d;
+    std::istringstream in(note);
+    std::string line;
+    while (std::getline(in, line)) {
+        std::string clean;
+        for (char c : line)
+            if (c != '`' && c != '\r') clean.push_back(c);
+        std::istringstream ls(clean);
+        std::string word, name, factor, extra;
+        if (!(ls >> word)) continue;  // blank
+        if (word == "-" || word == "*" || word == "+") {
+            if (!(ls >> word)) continue;
+        }
+        for (auto& c : word) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+        if (!word.empty() && word.back() == ':') word.pop_back();
+        bool ok = false;
+        if ((word == "drop" || word == "keep") && (ls >> name) && !(ls >> extra)) {
+            (word == "drop" ? d.drop : d.keep).insert(name);
+            ok = true;
+        } else if (word == "rescale" && (ls >> name >> factor) && !(ls >> extra)) {
+            if (!factor.empty() && (factor[0] == 'x' || factor[0] == 'X')) factor.erase(0, 1);
+            char* end = nullptr;
+            const float v = std::strtof(factor.c_str(), &end);
+            if (end != nullptr && *end == 0 && !factor.empty() && std::isfinite(v) && v > 0) {
+                d.rescale[name] = v;
+                ok = true;
+            }
+        }
+        (ok ? d.applied_lines : d.unread_lines).push_back(line);
+    }
+    return d;
+}
+
 /// The offline engineer as a VLM backend (`--vlm offline`, the default).
 class offline_backend : public backend {
 public:
@@ -247,10 +311,11 @@ public:
         reply_set r;
         const parsed_feedback fb = parse_feedback_text(last_user);
         const auto previous = parse_offline_spec(last_assistant);
+        const note_directives note = parse_note_directives(find_human_note(last_user));
         for (int k = 0; k < n; ++k) {
             std::string prose;
             std::vector<offline_feature> fs;
-            if (fb.ok && !previous.empty()) fs = reflect(previous, fb, k, prose);
+            if (fb.ok && !previous.empty()) fs = reflect(previous, fb, k, prose, note);
             else fs = draft(k, prose);
             completion cpl;
             cpl.text = prose + "\n```cpp\n" + offline_source(fs) + "```\n";
@@ -309,8 +374,9 @@ public:
     }
 
     /// Sample k of a reflection on `previous` given the parsed feedback.
+    /// A person's note (`note`) wins over the tips for the features its directives name.
     std::vector<offline_feature> reflect(const std::vector<offline_feature>& previous, const parsed_feedback& fb, int k,
-                                         std::string& prose) const {
+                                         std::string& prose, const note_directives& note = {}) const {
         const int variant = k % 3;
         // Tip 3 reads a weight by what it does: |w_k| times the spread of feature k over the
         // demonstration states is feature k's part in how the learned reward varies there (the
@@ -340,6 +406,24 @@ public:
             const double p = fb.policy.count(f.name) ? fb.policy.at(f.name) : 0.0;
             const bool tiny = share[j] < 0.2 / static_cast<double>(n) && moved[j] < keep_floor;
             const bool mismatch = std::abs(d - p) > 0.25 * (std::abs(d) + std::abs(p)) + 1e-6;
+            if (note.drop.count(f.name)) {
+                why << "- " << f.name << ": weight " << w << ": dropped, as the person's note asks (drop " << f.name << ").\n";
+                continue;
+            }
+            if (note.keep.count(f.name)) {
+                why << "- " << f.name << ": demo " << d << ", policy " << p << ", weight " << w
+                    << ": kept as it is, as the person's note asks (keep " << f.name << ").\n";
+                out.push_back(f);
+                continue;
+            }
+            if (const auto r = note.rescale.find(f.name); r != note.rescale.end()) {
+                offline_feature g = f;
+                for (auto& sc : g.scale) sc *= r->second;
+                why << "- " << f.name << ": demo " << d << ", policy " << p << ": scale x" << r->second
+                    << ", as the person's note asks (rescale " << f.name << " " << r->second << ").\n";
+                out.push_back(std::move(g));
+                continue;
+            }
             if (tiny && n > 2) {
                 why << "- " << f.name << ": weight " << w << " moves " << feedback_share(share[j])
                     << " of the learned reward's variation over the demonstrations: near zero (tip 3), dropped.\n";
@@ -374,7 +458,20 @@ public:
             }
             out.push_back(std::move(g));
         }
-        if (out.empty()) out = previous;
+        if (out.empty()) {
+            if (note.any()) why << "- the note leaves no feature; a function needs one: the previous features are kept.\n";
+            out = previous;
+        }
+        if (note.any() || !note.unread_lines.empty()) {
+            std::set<std::string> named(note.drop.begin(), note.drop.end());
+            named.insert(note.keep.begin(), note.keep.end());
+            for (const auto& r : note.rescale) named.insert(r.first);
+            for (const auto& name : named)
+                if (std::none_of(previous.begin(), previous.end(), [&](const offline_feature& f) { return f.name == name; }))
+                    why << "- the note names " << name << ", which the previous function does not have: not applied.\n";
+            for (const auto& l : note.unread_lines)
+                why << "- not read (the offline engineer reads only drop / keep / rescale lines): " << l << "\n";
+        }
         // Names must stay unique after the additions.
         std::map<std::string, int> seen;
         for (auto& f : out)
