@@ -74,6 +74,41 @@ inline void render_candidate(std::ostringstream& h, const run_dir& d, const cand
     }
 }
 
+/// Feature names of `c` as a comma-separated list ("(none)" when it has none).
+inline std::string feature_list(const std::vector<std::string>& names) {
+    std::string out;
+    for (const auto& n : names) out += (out.empty() ? "" : ", ") + n;
+    return out.empty() ? "(none)" : out;
+}
+
+/// A person's note, beside the iteration it shaped: the note, the candidate its reflection read,
+/// and how each new candidate's features differ from that one's.
+inline void render_note(std::ostringstream& h, const iteration_result& it, const iteration_result* before) {
+    h << "<div class='note'><b>A person's note went into the reflection of " << html_escape(unit_name(it.iteration)) << "</b> ("
+      << html_escape(unit_name(it.iteration)) << "/note.md)<pre>" << html_escape(it.note) << "</pre>";
+    const candidate_result* from = nullptr;
+    if (before && before->best_sample >= 0 && static_cast<std::size_t>(before->best_sample) < before->candidates.size())
+        from = &before->candidates[static_cast<std::size_t>(before->best_sample)];
+    if (from && from->features) {
+        h << "<p>It reflected on " << html_escape(from->dir) << ", features: " << html_escape(feature_list(*from->features)) << ".</p><ul>";
+        for (const auto& c : it.candidates) {
+            if (!c.features) {
+                h << "<li>" << html_escape(c.dir) << ": no features (not usable)</li>";
+                continue;
+            }
+            std::vector<std::string> gone, added;
+            for (const auto& n : *from->features)
+                if (std::find(c.features->begin(), c.features->end(), n) == c.features->end()) gone.push_back(n);
+            for (const auto& n : *c.features)
+                if (std::find(from->features->begin(), from->features->end(), n) == from->features->end()) added.push_back(n);
+            h << "<li>" << html_escape(c.dir) << ": features " << html_escape(feature_list(*c.features)) << "; left out: "
+              << html_escape(feature_list(gone)) << "; new: " << html_escape(feature_list(added)) << "</li>";
+        }
+        h << "</ul>";
+    }
+    h << "</div>";
+}
+
 } // namespace report_detail
 
 /// Renders the report of a run directory as one HTML string (read through its typed summary).
@@ -130,8 +165,11 @@ inline std::string render_report(const std::filesystem::path& dir) {
         }
         h << "<h2>Code execution rate</h2>" << svg_bars(labels, rates, "usable candidates per iteration (after repairs)");
         h << "<h2>Candidates</h2>";
-        for (const auto& it : *sum.iterations)
-            for (const auto& c : it.candidates) render_candidate(h, d, c);
+        const std::vector<iteration_result>& its = *sum.iterations;
+        for (std::size_t i = 0; i < its.size(); ++i) {
+            if (!its[i].note.empty()) render_note(h, its[i], i > 0 ? &its[i - 1] : nullptr);
+            for (const auto& c : its[i].candidates) render_candidate(h, d, c);
+        }
     }
     h << "<h2>VLM usage</h2><table><tr><th>calls</th><th>prompt tokens</th><th>completion tokens</th><th>estimated cost (USD)</th></tr><tr><td>"
       << sum.vlm.calls() << "</td><td>" << sum.vlm.total_long("prompt_tokens") << "</td><td>" << sum.vlm.total_long("completion_tokens")

@@ -145,6 +145,50 @@ inline void open_run(const std::filesystem::path& root, const json& cfg) {
     dir.write_json("config.json", cfg);
 }
 
+/// The first iteration of the run in `root` (resolved config `cfg`) whose reflection is still to
+/// be made (replies not recorded, iteration >= 1), or -1 when none is left (or the method does not
+/// reflect): the iteration a note given now would shape (loop/human_note.hpp).
+inline int next_reflection(const std::filesystem::path& root, const json& cfg) {
+    const run_settings rs = run_settings::from_json(config_section(cfg, "run"));
+    const loop_config l = loop_config::from_json(config_section(cfg, "loop"));
+    if (rs.method != "elemental" || !l.reflection) return -1;
+    for (int it = 1; it < l.iterations; ++it)
+        if (!std::filesystem::exists(root / ("iter_" + std::to_string(it)) / "replies.json")) return it;
+    return -1;
+}
+
+/// Checks that a note given with `option` (e.g. "--feedback notes.md") will shape a reflection of
+/// the run in `root`; throws `[elemental.feedback.unused]` saying why not.
+inline void check_note_has_a_reflection(const std::filesystem::path& root, const json& cfg, const std::string& option) {
+    if (next_reflection(root, cfg) >= 0) return;
+    const run_settings rs = run_settings::from_json(config_section(cfg, "run"));
+    const loop_config l = loop_config::from_json(config_section(cfg, "loop"));
+    std::string why;
+    if (rs.method != "elemental") why = "method " + rs.method + " takes no note (only elemental's self-reflection does)";
+    else if (!l.reflection) why = "the run has no self-reflection (--no-reflection)";
+    else
+        why = "the run has " + std::to_string(l.iterations) + " iteration(s) and no reflection left to make (add iterations: --iterations " +
+              std::to_string(l.iterations + 1) + (std::filesystem::exists(root / "config.json") ? " with --resume)" : ")");
+    throw config_error("elemental.feedback.unused", option + ": " + why);
+}
+
+/// The config that continues the run in `root` (resolved config `cfg`) with `iterations` in all:
+/// more than it has adds iterations (every recorded unit stays and is read back, and the first
+/// added iteration reflects on the last recorded one's best, as an uninterrupted run with that
+/// many iterations would); fewer is refused with `[elemental.config.range]`. The caller writes it
+/// to ROOT/config.json before running, so that a later --resume continues the longer run.
+inline json config_with_iterations(const std::filesystem::path& root, json cfg, int iterations) {
+    const loop_config before = loop_config::from_json(config_section(cfg, "loop"));
+    if (iterations == before.iterations) return cfg;
+    if (iterations < before.iterations)
+        throw config_error("elemental.config.range", "--iterations " + std::to_string(iterations) + " with --resume " + root.string() +
+                                                         ": the run has " + std::to_string(before.iterations) +
+                                                         " iterations; a run is continued with more, never fewer");
+    cfg["loop"]["iterations"] = iterations;
+    (void)loop_config::from_json(cfg["loop"]);  // the range check
+    return cfg;
+}
+
 /// The resolved config of the run in `root` (for --resume).
 inline json read_run_config(const std::filesystem::path& root) {
     if (!std::filesystem::exists(root / "config.json"))

@@ -64,9 +64,9 @@ inline void check_method(const std::string& m) {
 }
 
 /// Runs the run in `root` (its config.json holds the resolved config) for task W, writes its
-/// summary and returns it.
+/// summary and returns it. `notes`: a person's notes before the reflections (loop/human_note.hpp).
 template <class W>
-run_summary run_method(const std::filesystem::path& root, const json& cfg) {
+run_summary run_method(const std::filesystem::path& root, const json& cfg, const note_provider& notes = {}) {
     const run_settings rs = run_settings::from_json(config_section(cfg, "run"));
     return all_methods::visit(rs.method, [&]<class M>(std::type_identity<M>) {
         static_assert(Method<M, W>);
@@ -74,6 +74,7 @@ run_summary run_method(const std::filesystem::path& root, const json& cfg) {
         const double before = dir.exists("wall.json") ? dir.read_json("wall.json").value("seconds", 0.0) : 0.0;
         const auto t0 = std::chrono::steady_clock::now();
         run_session<W> session(root, cfg);
+        session.set_note_provider(notes);
         method_outcome o = M::run(session);
         const double total = before + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         dir.write_json("wall.json", {{"seconds", total}});

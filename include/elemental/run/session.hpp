@@ -14,6 +14,7 @@
 #include <elemental/demo/visual_demo.hpp>
 #include <elemental/features/build.hpp>
 #include <elemental/loop/elemental_loop.hpp>
+#include <elemental/loop/human_note.hpp>
 #include <elemental/loop/prompts.hpp>
 #include <elemental/loop/reflector.hpp>
 #include <elemental/render/image.hpp>
@@ -30,6 +31,7 @@
 #include <elemental/vlm/offline/features.hpp>
 
 #include <filesystem>
+#include <iostream>
 #include <memory>
 #include <string>
 
@@ -104,12 +106,33 @@ public:
             return {};
         }
     }
-    /// The loops' hooks: pictures of policies when the World can be drawn.
+    /// The loops' hooks: pictures of policies when the World can be drawn; a person's notes
+    /// before the reflections (`set_note_provider`), and when the run replays a recording
+    /// (`run.vlm = replay:DIR`), the notes recorded in DIR for the iterations given none.
     [[nodiscard]] loop_callbacks callbacks() const {
         loop_callbacks cb;
         if constexpr (RenderableWorld<W>) cb.render_policy = [this](const act_fn& a) { return render(a); };
+        std::filesystem::path replayed;
+        if (run_.vlm.rfind("replay:", 0) == 0) {
+            replayed = run_.vlm.substr(7);
+            // replay:DIR names a run directory or the recording inside one (RUN/vlm).
+            if (std::filesystem::exists(replayed / "backend.json")) replayed = replayed.parent_path();
+        }
+        if (notes_ || !replayed.empty())
+            cb.human_note = [given = notes_, replayed, offline = run_.vlm == "offline"](const note_request& q) {
+                std::string note = given ? trimmed_note(given(q)) : std::string();
+                if (note.empty() && !replayed.empty() && std::filesystem::exists(replayed / note_file(q.iteration)))
+                    note = trimmed_note(read_file(replayed / note_file(q.iteration)));
+                if (!note.empty() && offline && !vlm::parse_note_directives(note).any())
+                    std::cerr << "elemental: the offline feature engineer reads only `drop NAME`, `keep NAME` and `rescale NAME "
+                                 "FACTOR` lines, and this note has none: it goes into the prompt, and changes nothing\n";
+                return note;
+            };
         return cb;
     }
+    /// Where a person's notes come from (loop/human_note.hpp): asked before each reflection that
+    /// is not recorded yet; "" = no note.
+    void set_note_provider(note_provider p) { notes_ = std::move(p); }
 
     /// The context the model drafts from: observation code, task text, and the demonstration
     /// as the run's demo input has it (picture, random picture, text, or none).
@@ -259,6 +282,7 @@ private:
     run_settings run_;
     demo_set demos_;
     demo_states states_;
+    note_provider notes_;
 };
 
 } // namespace elemental

@@ -191,6 +191,15 @@ inline std::string summary_markdown(const run_summary& s, const std::string& not
     md << "- seed: " << s.seed << "\n";
     if (s.prompt_layout) md << "- prompt: with the observation layout block (--prompt-layout)\n";
     if (!s.prompt_layout_note.empty()) md << "- prompt: " << s.prompt_layout_note << "\n";
+    // A person's notes (an input beyond the paper's, opt-in): which reflection each one shaped.
+    if (s.iterations)
+        for (const auto& it : *s.iterations)
+            if (!it.note.empty()) {
+                const std::string first = it.note.substr(0, it.note.find('\n'));
+                md << "- a person's note went into the reflection of iter_" << it.iteration << " (iter_" << it.iteration
+                   << "/note.md): " << (first.size() > 120 ? first.substr(0, 117) + "..." : first)
+                   << (first.size() < it.note.size() ? " ..." : "") << "\n";
+            }
     if (s.best && s.best->eval) {
         const auto& e = *s.best->eval;
         if (s.best->dir != ".") md << "- best candidate: " << s.best->dir << "\n";
