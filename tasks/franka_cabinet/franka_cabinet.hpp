@@ -391,7 +391,7 @@ public:
         return {approach_t == 0 ? 0.0 : frac(approach_t), frac(grasp_t), frac(pull_t), 1.0};
     }
     [[nodiscard]] render::camera_hint camera_hint() const {
-        return {.azimuth_deg = 35, .elevation_deg = 22, .fov_y_deg = 35, .margin = 0.04,
+        return {.azimuth_deg = 38, .elevation_deg = 26, .fov_y_deg = 35, .margin = 0.04,
                 .target = Eigen::Vector3d(0.55, 0.0, 0.55), .distance = 2.6, .ground_z = 0.0};
     }
 
