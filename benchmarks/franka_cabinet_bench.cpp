@@ -7,7 +7,8 @@
 // in the drawer; the 23-dim observation, the ground-truth reward and resets), 64 worlds at 1 and
 // 2 threads, actions uniform in [-1, 1] (500-step episodes: random actions never open the drawer,
 // so every episode times out and resets). `franka_cabinet_steps_no_props`: the same without the
-// 16 props (task.num_props 0), to show what they cost. No MuJoCo peer yet (README, Speed).
+// 16 props (task.num_props 0), to show what they cost. No MuJoCo peer: MuJoCo 2.2.2's position
+// actuator is explicit, and the fingers' 1e6 N/m on 0.022 kg needs dt < 0.3 ms (README, FrankaCabinet).
 // items_per_second = control steps per wall second; per_cpu_s = control steps per CPU second of
 // the process (the figure to read when the machine is shared). The README's figures were taken on
 // the project's 2-core VM while other jobs ran.
