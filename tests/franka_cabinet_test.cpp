@@ -291,7 +291,7 @@ TEST_CASE("resets: an opened drawer ends the episode as a success and the next r
     CHECK(observe(w)[21] == 0.0f);
 }
 
-TEST_CASE("resets: vec_env times an idle episode out at 499 steps with success 0; success is the drawer-open rate") {
+TEST_CASE("resets: vec_env times an idle episode out at 499 steps with success 0, success is the drawer-open rate") {
     fc_env env(franka_cabinet::config{}, {.num_envs = 2, .threads = 1, .seed = 5});
     env.reset();
     Eigen::MatrixXf act = Eigen::MatrixXf::Zero(9, 2);
@@ -310,7 +310,7 @@ TEST_CASE("resets: vec_env times an idle episode out at 499 steps with success 0
     CHECK(t == 498);
 }
 
-TEST_CASE("physics: gravity is off for the robot only; a held pose stays, the drives track a target step") {
+TEST_CASE("physics: gravity is off for the robot only, a held pose stays, the drives track a target step") {
     auto w = default_pose_world();
     std::array<float, 9> zero{};
     for (int t = 0; t < 120; ++t) w.step(zero.data());
