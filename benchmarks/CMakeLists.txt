@@ -47,3 +47,8 @@ foreach(task ballbalance quadcopter anymal)
   endif()
   elemental_own_target(bench_${task})
 endforeach()
+
+# FrankaCabinet: Bullet steps/s, with and without the 16 props (no MuJoCo peer yet).
+add_executable(bench_franka_cabinet franka_cabinet_bench.cpp)
+target_link_libraries(bench_franka_cabinet PRIVATE elemental::physics benchmark::benchmark)
+elemental_own_target(bench_franka_cabinet)

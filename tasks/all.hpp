@@ -8,10 +8,11 @@
 #include <tasks/anymal/anymal.hpp>
 #include <tasks/ballbalance/ballbalance.hpp>
 #include <tasks/cartpole/cartpole.hpp>
+#include <tasks/franka_cabinet/franka_cabinet.hpp>
 #include <tasks/quadcopter/quadcopter.hpp>
 
 namespace elemental::tasks {
 
-using all = task_list<cartpole, ant, ballbalance, quadcopter, anymal>;
+using all = task_list<cartpole, ant, ballbalance, quadcopter, anymal, franka_cabinet>;
 
 } // namespace elemental::tasks

@@ -87,6 +87,7 @@ struct demo_set {
     [[nodiscard]] double success_of(int i) const {
         const auto& t = trajectories[static_cast<std::size_t>(i)];
         if (success == success_kind::episode_length) return t.length();
+        if (success == success_kind::episode_success) return t.length() ? static_cast<double>(t.success.sum()) : 0.0;
         return t.length() ? static_cast<double>(t.success.mean()) : 0.0;
     }
 
@@ -130,7 +131,9 @@ private:
 namespace demo_detail {
 
 inline const char* success_kind_name(success_kind k) {
-    return k == success_kind::episode_length ? "episode_length" : "mean_per_step";
+    return k == success_kind::episode_length ? "episode_length"
+           : k == success_kind::episode_success ? "episode_success"
+                                               : "mean_per_step";
 }
 
 template <class Get>
@@ -263,8 +266,12 @@ inline demo_set load_demos(const std::filesystem::path& dir, const task_spec* sp
     if (h.contains("success") && h["success"].is_object()) {
         d.success_name = h["success"].value("name", d.success_name);
         if (!spec)
-            d.success = h["success"].value("kind", "episode_length") == "mean_per_step" ? success_kind::mean_per_step
-                                                                                     : success_kind::episode_length;
+        {
+            const std::string kind = h["success"].value("kind", "episode_length");
+            d.success = kind == "mean_per_step"     ? success_kind::mean_per_step
+                        : kind == "episode_success" ? success_kind::episode_success
+                                                    : success_kind::episode_length;
+        }
     }
     if (h.contains("policy") && h["policy"].is_object()) {
         d.policy = h["policy"].value("source", "");

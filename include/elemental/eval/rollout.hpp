@@ -129,6 +129,9 @@ rollout_stats evaluate_policy(E& env, const act_fn& act, F* features, const Eige
                 if (spec.success == success_kind::episode_length) {
                     success_sum += b.episode_length[si];
                     ++success_n;
+                } else if (spec.success == success_kind::episode_success) {
+                    success_sum += b.success[i];
+                    ++success_n;
                 }
             }
         }

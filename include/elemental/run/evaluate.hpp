@@ -69,7 +69,8 @@ policy_eval evaluate_episodes(ppo& policy, const typename W::config& tcfg, int e
         const auto si = static_cast<std::size_t>(i);
         len_sum += length[si];
         ret_sum += ret[si];
-        succ_sum += per_step[si] / length[si];
+        // episode_success: the signal is 1 at the last step of a successful episode, else 0
+        succ_sum += spec.success == success_kind::episode_success ? per_step[si] : per_step[si] / length[si];
     }
     r.episode_length = len_sum / n;
     r.mean_return = ret_sum / n;

@@ -38,6 +38,10 @@ inline std::string spec_number(double v) {
 enum class success_kind {
     episode_length, ///< mean length of the episodes that end in a step (Cartpole, BallBalance)
     mean_per_step,  ///< mean over worlds of a per-step signal (Ant: progress, about m/s)
+    /// fraction of the episodes ending in a step that succeeded: the world's success signal at
+    /// its last step is 1 or 0 (FrankaCabinet: the drawer opened). A step in which no episode
+    /// ends has no value (NaN, skipped by the averages), where IsaacGym carries the last value on.
+    episode_success,
 };
 
 /// Which visual demonstration a task gets (DESIGN.md, "Demonstrations and pictures").
@@ -102,9 +106,20 @@ inline constexpr int success_window_steps = 100;
 /// This step's success value as the reference defines it (reference/isaacgym_tasks.md, success
 /// metric table): for mean_per_step tasks the mean over worlds of the per-step signal; for
 /// episode_length tasks the mean length of the episodes that end in this step, and 0 for a step
-/// in which no episode ends (IsaacGym's Cartpole and BallBalance: "else zeros").
+/// in which no episode ends (IsaacGym's Cartpole and BallBalance: "else zeros"); for
+/// episode_success tasks the fraction of the episodes ending in this step that succeeded.
 inline double step_success(const task_spec& spec, const step_batch& b) {
     if (spec.success == success_kind::mean_per_step) return static_cast<double>(b.success.mean());
+    if (spec.success == success_kind::episode_success) {
+        double hits = 0;
+        int ended = 0;
+        for (int i = 0; i < b.size(); ++i)
+            if (b.done[static_cast<std::size_t>(i)]) {
+                hits += b.success[i];
+                ++ended;
+            }
+        return ended ? hits / ended : std::numeric_limits<double>::quiet_NaN();
+    }
     double sum = 0;
     int n = 0;
     for (int i = 0; i < b.size(); ++i)
