@@ -74,6 +74,13 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/elementalConfig.cmake
 function(elemental_own_target tgt)
   # -Wmaybe-uninitialized: GCC 12 false positives inside Eigen's AVX-512 kernels.
   target_compile_options(${tgt} PRIVATE -Wall -Wextra -Wpedantic -Wno-unused-parameter -Wno-maybe-uninitialized)
+  # No a*b+c fused into an FMA at the compiler's discretion: GCC's default (-ffp-contract=fast)
+  # fuses where inlining happens to bring the operands together, so adding code to a translation
+  # unit (a new task in tasks/all.hpp) changed the rounding of Ant's observation code, and Ant's
+  # chaotic rollouts then diverged (seed-1 demonstrations: mean forward speed 1.76 vs 2.14 m/s
+  # from two builds of the same Ant). With contraction off the two builds' demonstrations are
+  # bit-identical (README, "Run directories"). Eigen's kernels use FMA explicitly either way.
+  target_compile_options(${tgt} PRIVATE -ffp-contract=off)
   if(ELEMENTAL_NATIVE)
     target_compile_options(${tgt} PRIVATE -march=native)
   endif()

@@ -18,6 +18,7 @@
 #include <elemental/render/scene.hpp>
 
 #include <algorithm>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -117,8 +118,16 @@ inline double smallest_pose_height(const std::vector<render::scene_snapshot>& po
 /// least `min_fill` of the picture's height, and spaces the poses about `pose_spacing` robot
 /// lengths apart (3 to `frames` of them): the gait is visible, the poses overlap a little, and
 /// the fainter earlier poses show where the robot came from.
+///
+/// `pose_height(poses)` is the height in pixels of the smallest of `poses` framed together; by
+/// default the estimate from the parts' projected boxes (`smallest_pose_height`). A tilted
+/// capsule's box is taller than its silhouette, so `compose_picture` passes the height it
+/// measures on the rendered poses, and the picture keeps its promise pixel for pixel.
+using pose_height_fn = std::function<double(const std::vector<render::scene_snapshot>&)>;
+
 inline std::vector<int> superimposed_frames(const std::vector<render::scene_snapshot>& frames,
-                                            const render::camera_hint& hint, int w, int h, const visual_options& o) {
+                                            const render::camera_hint& hint, int w, int h, const visual_options& o,
+                                            const pose_height_fn& pose_height = {}) {
     const int T = static_cast<int>(frames.size());
     auto pick = [&](int b, int e, int k) {
         std::vector<int> idx = evenly_spaced(e - b + 1, k);
@@ -131,7 +140,8 @@ inline std::vector<int> superimposed_frames(const std::vector<render::scene_snap
         return out;
     };
     auto large_enough = [&](const std::vector<int>& idx) {
-        return smallest_pose_height(poses(idx), hint, w, h) >= o.min_fill * h;
+        const auto p = poses(idx);
+        return (pose_height ? pose_height(p) : smallest_pose_height(p, hint, w, h)) >= o.min_fill * h;
     };
     const std::vector<int> whole = pick(0, T - 1, o.frames);
     if (T <= 2 || o.min_fill <= 0 || large_enough(whole)) return whole;
@@ -169,11 +179,33 @@ inline render::image compose_picture(const std::vector<render::scene_snapshot>& 
     const bool tiled = kind == visual_demo_kind::keyframes;
     // Keyframes: 2 x 2 tiles with 2-pixel separators fill width x height.
     const int w = tiled ? (o.width - 2) / 2 : o.width, h = tiled ? (o.height - 2) / 2 : o.height;
-    const std::vector<int> idx = tiled ? at_fractions(T, keyframes) : superimposed_frames(frames, hint, w, h, o);
+    render::renderer& r = picture_renderer(w, h, o.supersample);
+    // The smallest rendered pose's height when the poses are framed together: rows holding a
+    // pixel the robot covers at least half.
+    auto rendered_height = [&](const std::vector<render::scene_snapshot>& poses) {
+        const render::aabb b = render::robot_bounds(poses);
+        render::view pv;
+        pv.camera = render::frame_box(b, hint, static_cast<double>(w) / h);
+        pv.ground_z = render::default_ground_z(b, hint);
+        double smallest = std::numeric_limits<double>::infinity();
+        for (const auto& s : poses) {
+            const render::image im = r.draw(s, pv);
+            int top = -1, bottom = -1;
+            for (int y = 0; y < im.height; ++y)
+                for (int x = 0; x < im.width; ++x)
+                    if (im.at(x, y)[3] >= 128) {
+                        if (top < 0) top = y;
+                        bottom = y;
+                        break;
+                    }
+            smallest = std::min(smallest, top < 0 ? 0.0 : static_cast<double>(bottom - top + 1));
+        }
+        return smallest;
+    };
+    const std::vector<int> idx = tiled ? at_fractions(T, keyframes) : superimposed_frames(frames, hint, w, h, o, rendered_height);
     std::vector<render::scene_snapshot> drawn;
     for (int t : idx) drawn.push_back(frames[static_cast<std::size_t>(t)]);
     const render::aabb bounds = render::robot_bounds(drawn);
-    render::renderer& r = picture_renderer(w, h, o.supersample);
     render::view v;
     v.camera = render::frame_box(bounds, hint, static_cast<double>(w) / h);
     v.ground_z = render::default_ground_z(bounds, hint);
