@@ -310,6 +310,35 @@ TEST_CASE("resets: vec_env times an idle episode out at 499 steps with success 0
     CHECK(t == 498);
 }
 
+TEST_CASE("success_signal: the training window's drawer-open value carries over the steps as IsaacGym's cs does") {
+    // cs = where(reset, successes * reset, cs_prev).mean(), from 0: hand-computed for 4 worlds.
+    task_spec spec = franka_cabinet::make_spec(franka_cabinet::config{});
+    REQUIRE(spec.success == success_kind::episode_success);
+    step_batch b;
+    b.resize(spec.obs_dim, 4);
+    success_signal sig;
+    CHECK(sig.step(spec, b) == 0.0); // nothing ended: the initial 0 carries
+    b.done = {1, 1, 0, 0};
+    b.success << 1, 0, 0, 0;
+    CHECK(sig.step(spec, b) == doctest::Approx(0.25)); // (1 + 0 + 2 x 0) / 4
+    b.done = {0, 0, 0, 0};
+    b.success.setZero();
+    CHECK(sig.step(spec, b) == doctest::Approx(0.25)); // no episode ends: the last value repeats
+    b.done = {0, 0, 1, 1};
+    b.success << 0, 0, 1, 1;
+    CHECK(sig.step(spec, b) == doctest::Approx(0.625)); // (2 x 0.25 + 1 + 1) / 4
+    sig.reset();
+    b.done = {0, 0, 0, 0};
+    CHECK(sig.step(spec, b) == 0.0);
+    // Other kinds are step_success unchanged (Cartpole's episode length, "else zeros").
+    task_spec len_spec = spec;
+    len_spec.success = success_kind::episode_length;
+    CHECK(sig.step(len_spec, b) == 0.0);
+    b.done = {1, 0, 0, 0};
+    b.episode_length = {17, 0, 0, 0};
+    CHECK(sig.step(len_spec, b) == doctest::Approx(17.0));
+}
+
 TEST_CASE("physics: gravity is off for the robot only, a held pose stays, the drives track a target step") {
     auto w = default_pose_world();
     std::array<float, 9> zero{};

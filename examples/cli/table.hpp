@@ -10,6 +10,7 @@
 #include <elemental/report/tables.hpp>
 
 #include <chrono>
+#include <limits>
 #include <memory>
 #include <sstream>
 
@@ -80,8 +81,10 @@ inline void register_table(CLI::App& app) {
             throw config_error("elemental.config.choice", "--candidate-jobs, --slurm and --submit need --plan-jobs FILE");
         const grid_outcome r = run_grid<cli_tasks>(g, std::cerr);
         if (o->plan_only) return;
-        const table_data d =
-            write_grid_tables(g, r.cells, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        // --collect runs nothing, so its tables state no wall time (the cells' own are in cost.md).
+        const double wall = o->collect_only ? std::numeric_limits<double>::quiet_NaN()
+                                            : std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const table_data d = write_grid_tables(g, r.cells, wall);
         std::cerr << "elemental table: " << r.ran << " cells run, " << r.failed << " failed, in " << d.grid_wall_seconds << " s\n";
         if (r.failed) throw error("elemental.table.failed_cells", "some cells failed (failed.json in their directories); rerun to retry them");
     });

@@ -162,7 +162,7 @@ rollout_stats evaluate_policy(E& env, const act_fn& act, F* features, const Eige
 
 /// Table 1's metric for a policy that is not trained in the environment (random, BC), measured
 /// as for a trained one: `act` runs `steps` control steps in every world of `env` from a reset,
-/// with the worlds resetting as in training, and the task's per-step success (step_success, the
+/// with the worlds resetting as in training, and the task's per-step success (success_signal, the
 /// reference's definition) is averaged over the final success_window_steps steps, as PPO's
 /// training report does for its final steps.
 template <class E>
@@ -174,10 +174,12 @@ double window_success(E& env, const act_fn& act, std::int64_t steps) {
     Eigen::MatrixXf actions(spec.act_dim, n);
     std::vector<double> window;
     window.reserve(static_cast<std::size_t>(success_window_steps));
+    success_signal signal;
     for (std::int64_t t = 0; t < steps; ++t) {
         act(obs, actions);
         const step_batch& b = env.step(actions);
-        if (t >= steps - success_window_steps) window.push_back(step_success(spec, b));
+        const double v = signal.step(spec, b);
+        if (t >= steps - success_window_steps) window.push_back(v);
         obs = b.obs;
     }
     double s = 0;

@@ -206,6 +206,7 @@ private:
     int n_ = 0;
     Eigen::MatrixXf carry_obs_;         // the last observation of the last train call (continue_episodes)
     const void* carry_env_ = nullptr;   // ... and the environment it came from
+    success_signal success_;            // the training steps' success value (carried, episode_success)
     Eigen::MatrixXf obs_buf_, act_buf_, mu_buf_;          // obs_dim / act_dim x T N
     Eigen::VectorXf nlp_buf_;                              // T N
     Eigen::MatrixXf val_buf_, rew_buf_, done_buf_, adv_buf_, ret_buf_; // N x T

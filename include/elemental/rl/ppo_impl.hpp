@@ -446,7 +446,7 @@ void ppo::rollout(E& env, const reward_fn& reward, const Eigen::MatrixXf*& obs, 
                 ++len_n;
                 acc.add_episode(b.episode_length[static_cast<std::size_t>(i)]);
             }
-        acc.add_step(static_cast<double>(step_reward_.mean()), step_success(spec, b), len_sum, len_n, N);
+        acc.add_step(static_cast<double>(step_reward_.mean()), success_.step(spec, b), len_sum, len_n, N);
 
         rew_buf_.col(t) = step_reward_ * cfg_.reward_scale;
         if (cfg_.value_bootstrap) {
@@ -574,6 +574,7 @@ train_report ppo::train(E& env, const reward_fn& reward, train_budget budget) {
     const bool carry = budget.continue_episodes && carry_env_ == static_cast<const void*>(&env) &&
                        carry_obs_.rows() == obs_dim_ && carry_obs_.cols() == env.num_envs();
     const Eigen::MatrixXf* obs = carry ? &carry_obs_ : &env.reset();
+    if (!carry) success_.reset();
     constexpr double nan = std::numeric_limits<double>::quiet_NaN();
     for (int epoch = 1; epoch <= budget.epochs; ++epoch) {
         const auto te = clock::now();

@@ -38,9 +38,9 @@ inline std::string spec_number(double v) {
 enum class success_kind {
     episode_length, ///< mean length of the episodes that end in a step (Cartpole, BallBalance)
     mean_per_step,  ///< mean over worlds of a per-step signal (Ant: progress, about m/s)
-    /// fraction of the episodes ending in a step that succeeded: the world's success signal at
-    /// its last step is 1 or 0 (FrankaCabinet: the drawer opened). A step in which no episode
-    /// ends has no value (NaN, skipped by the averages), where IsaacGym carries the last value on.
+    /// the episodes' success flags: the world's success signal at its last step is 1 or 0
+    /// (FrankaCabinet: the drawer opened). Training reports the reference's carried value
+    /// (`success_signal`); evaluation the fraction of its episodes that succeeded.
     episode_success,
 };
 
@@ -107,7 +107,9 @@ inline constexpr int success_window_steps = 100;
 /// metric table): for mean_per_step tasks the mean over worlds of the per-step signal; for
 /// episode_length tasks the mean length of the episodes that end in this step, and 0 for a step
 /// in which no episode ends (IsaacGym's Cartpole and BallBalance: "else zeros"); for
-/// episode_success tasks the fraction of the episodes ending in this step that succeeded.
+/// episode_success tasks the fraction of the episodes ending in this step that succeeded (NaN
+/// when none ends; the training window uses `success_signal`, which carries the value on as the
+/// reference does).
 inline double step_success(const task_spec& spec, const step_batch& b) {
     if (spec.success == success_kind::mean_per_step) return static_cast<double>(b.success.mean());
     if (spec.success == success_kind::episode_success) {
@@ -129,5 +131,32 @@ inline double step_success(const task_spec& spec, const step_batch& b) {
         }
     return n ? sum / n : 0.0;
 }
+
+/// The per-step success value of a training run as IsaacGym's task computes it, step after step:
+/// `step_success` for every kind but episode_success, whose reference value carries over the
+/// steps (FrankaCabinet, reference/isaacgym_tasks.md: `cs = where(reset, successes * reset,
+/// cs_prev).mean()`): each world contributes its success if its episode ended in this step and
+/// the previous step's value otherwise, so a step in which no episode ends repeats the last
+/// value, and the value starts at 0. One signal follows one stream of steps (a training run, its
+/// continued episodes included); `reset()` starts it again with the worlds.
+struct success_signal {
+    double carried = 0.0; ///< the previous step's value (episode_success)
+
+    double step(const task_spec& spec, const step_batch& b) {
+        if (spec.success != success_kind::episode_success) return step_success(spec, b);
+        const int n = b.size();
+        if (n == 0) return carried;
+        double hits = 0;
+        int ended = 0;
+        for (int i = 0; i < n; ++i)
+            if (b.done[static_cast<std::size_t>(i)]) {
+                hits += b.success[i];
+                ++ended;
+            }
+        carried = (hits + static_cast<double>(n - ended) * carried) / n;
+        return carried;
+    }
+    void reset() noexcept { carried = 0.0; }
+};
 
 } // namespace elemental
