@@ -108,8 +108,9 @@ struct table_budget {
     /// steps (1.23M steps per candidate): the least at which PPO on the ground truth, given one
     /// candidate's budget, walks (measured: 1.77 m/s over its final 100 training steps with
     /// [32, 32] ReLU, 2.25 with the task config's [128, 64, 32] ELU; README, "Ant").
-    /// FrankaCabinet: the default candidate (0.33M steps) but 2 iterations x 2 samples, since its
-    /// 16 props make a step ~30x dearer than Cartpole's (README, "FrankaCabinet").
+    /// FrankaCabinet: the default candidate (0.33M steps) but 2 iterations x 2 samples, since a
+    /// step with its 16 props' contacts costs ~700x Cartpole's (908 against 665k control steps
+    /// per CPU second; README, "FrankaCabinet" and "Performance").
     static json small_spec() {
         return json::parse(R"({
           "loop": {"iterations": 3, "samples": 3, "irl_iterations": 5, "policy_epochs": 16,
