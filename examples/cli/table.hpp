@@ -10,6 +10,7 @@
 #include <elemental/report/tables.hpp>
 
 #include <chrono>
+#include <cmath>
 #include <limits>
 #include <memory>
 #include <sstream>
@@ -85,7 +86,9 @@ inline void register_table(CLI::App& app) {
         const double wall = o->collect_only ? std::numeric_limits<double>::quiet_NaN()
                                             : std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         const table_data d = write_grid_tables(g, r.cells, wall);
-        std::cerr << "elemental table: " << r.ran << " cells run, " << r.failed << " failed, in " << d.grid_wall_seconds << " s\n";
+        std::cerr << "elemental table: " << r.ran << " cells run, " << r.failed << " failed";
+        if (std::isfinite(d.grid_wall_seconds)) std::cerr << ", in " << d.grid_wall_seconds << " s";
+        std::cerr << "\n";
         if (r.failed) throw error("elemental.table.failed_cells", "some cells failed (failed.json in their directories); rerun to retry them");
     });
 }
