@@ -5,8 +5,8 @@ if(NOT TARGET PkgConfig::elemental_httplib)
   pkg_check_modules(elemental_httplib REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 endif()
 
-# The `elemental` command built with the test build's task list (tests/tasks/all.hpp: the project's
-# tasks plus tests/tasks/pendulum, added as README's "Add your own task" says).
+# The `elemental` command built with the test build's task list (tests/tasks/all.hpp:
+# tests/tasks/pendulum, added as README's "Add your own task" says).
 if(TARGET elemental_cli)
   find_package(CLI11 REQUIRED)
   add_executable(elemental_test_tasks ${CMAKE_SOURCE_DIR}/examples/elemental.cpp)

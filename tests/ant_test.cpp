@@ -1,7 +1,7 @@
 // Ant: spec and layout, reset state, the ground-truth reward against a hand computation, the
 // termination height, the foot sensors, the three variants, determinism across thread counts.
-#include <elemental/elemental.hpp>
 #include <elemental/rl/ppo.hpp>
+#include <elemental/sim/vec_env.hpp>
 #include <tasks/ant/ant.hpp>
 
 #include <doctest/doctest.h>

@@ -1,4 +1,4 @@
-#include <elemental/elemental.hpp>
+#include <elemental/sim/vec_env.hpp>
 #include <tasks/cartpole/cartpole.hpp>
 
 #include <doctest/doctest.h>

@@ -158,4 +158,11 @@ TEST_CASE("the task list names its tasks in order and visits each by name") {
     CHECK(std::set<std::string>(all.begin(), all.end()).size() == all.size());
     CHECK(tasks::all::contains("cartpole"));
     CHECK(tasks::all::contains("ant"));
+    // A user's list on top of the project's (README, "Add your own task"): the project's tasks
+    // first, in order, then the user's.
+    using mine = tasks::all::with<toy_world>;
+    std::vector<std::string> expect = all;
+    expect.push_back("toy_world");
+    CHECK(mine::names() == expect);
+    CHECK(mine::size == tasks::all::size + 1);
 }

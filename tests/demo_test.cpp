@@ -2,7 +2,8 @@
 // round trip, one clear error line for every kind of damaged or mismatched file, same seed =>
 // same bytes, the text demo, the composer's arithmetic, the visual demo's pixels, and the
 // `elemental demos` command end to end.
-#include <elemental/elemental.hpp>
+#include <elemental/sim/vec_env.hpp>
+#include <elemental/util/atomic_file.hpp>
 #include <elemental/demo/composer.hpp>
 #include <elemental/demo/dataset.hpp>
 #include <elemental/demo/npy.hpp>

@@ -1,7 +1,8 @@
 // The offscreen renderer: camera framing, snapshots of Bullet worlds (multibody links follow the
 // physics), every supported shape drawn where it is, thin parts surviving supersampling, PNG
 // output that decodes back to the same pixels, identical frames for identical input.
-#include <elemental/elemental.hpp>
+#include <elemental/sim/vec_env.hpp>
+#include <elemental/util/atomic_file.hpp>
 #include <elemental/render/renderer.hpp>
 #include <tasks/cartpole/cartpole.hpp>
 

@@ -4,9 +4,10 @@
 #include <elemental/elemental.hpp>
 #include <elemental/run/config.hpp>
 #include <elemental/util/paths.hpp>
-#include <tasks/all.hpp>
 #ifdef ELEMENTAL_TASK_LIST_HEADER  // a build of the command with a list of its own (tests/tasks/all.hpp)
 #include ELEMENTAL_TASK_LIST_HEADER
+#else
+#include <tasks/all.hpp>
 #endif
 
 #include <CLI/CLI.hpp>

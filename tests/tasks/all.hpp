@@ -1,12 +1,15 @@
 #pragma once
 // The task list of the test build of `elemental` (tests/CMakeLists.txt: elemental_test_tasks):
-// the project's list and one line for the task under tests/tasks/, as README's "Add your own
-// task" says a user adds theirs.
-#include <tasks/all.hpp>
+// one line for the task under tests/tasks/, as README's "Add your own task" says a user adds
+// theirs to tasks/all.hpp. It holds that task alone: the project's tasks are the main command's,
+// and each task in a list adds its run loop to the command's one translation unit (~45 CPU-s of
+// the build per task; the command itself costs ~250). A user's list would extend the project's:
+// `elemental::tasks::all::with<my_task>`.
+#include <elemental/sim/task_list.hpp>
 #include <tests/tasks/pendulum/pendulum.hpp>
 
 namespace elemental::tasks_with_tests {
 
-using all = elemental::tasks::all::with<user_tasks::pendulum>;
+using all = task_list<user_tasks::pendulum>;
 
 } // namespace elemental::tasks_with_tests
