@@ -9,10 +9,11 @@
 #include <tasks/ballbalance/ballbalance.hpp>
 #include <tasks/cartpole/cartpole.hpp>
 #include <tasks/franka_cabinet/franka_cabinet.hpp>
+#include <tasks/humanoid/humanoid.hpp>
 #include <tasks/quadcopter/quadcopter.hpp>
 
 namespace elemental::tasks {
 
-using all = task_list<cartpole, ant, ballbalance, quadcopter, anymal, franka_cabinet>;
+using all = task_list<cartpole, ant, ballbalance, quadcopter, anymal, franka_cabinet, humanoid>;
 
 } // namespace elemental::tasks
