@@ -36,8 +36,9 @@ add_executable(bench_features features_bench.cpp)
 target_link_libraries(bench_features PRIVATE elemental::elemental benchmark::benchmark)
 elemental_own_target(bench_features)
 
-# BallBalance, Quadcopter and Anymal: Bullet steps/s beside their MuJoCo peers (benchmarks/<task>_mujoco.xml).
-foreach(task ballbalance quadcopter anymal)
+# BallBalance, Quadcopter and Anymal: Bullet steps/s beside their MuJoCo peers (benchmarks/<task>_mujoco.xml);
+# Humanoid beside Debian's model/humanoid/humanoid.xml (libmujoco-samples) given nv_humanoid's numbers.
+foreach(task ballbalance quadcopter anymal humanoid)
   add_executable(bench_${task} ${task}_bench.cpp)
   target_link_libraries(bench_${task} PRIVATE elemental::physics benchmark::benchmark)
   if(ELEMENTAL_MUJOCO_LIB AND ELEMENTAL_MUJOCO_INCLUDE)

@@ -5,6 +5,7 @@ set -euo pipefail
 export DEBIAN_FRONTEND=noninteractive
 pkgs=(
   libmujoco-dev            # benchmarks/ant_bench.cpp: the same Ant in MuJoCo 2.2.2
+  libmujoco-samples        # benchmarks/humanoid_bench.cpp: Debian's model/humanoid/humanoid.xml
   python3-torch            # benchmarks/ppo_torch_peer.py: the same PPO update in PyTorch 1.13
   libopenblas0-pthread     # ... on OpenBLAS (without it Debian's torch runs on the reference BLAS, ~4x slower)
 )
