@@ -19,7 +19,8 @@
 // timestep 0.005 s, still stepped twice per control step), for scale.
 // Before the runs the program prints the cross-check: the 16 body masses of Debian's compiled
 // model against ours from the geoms, and every joint whose range, stiffness, damping, armature,
-// anchor, axis or gear differs from nv_humanoid's (robots.md 4.6 lists the expected ones).
+// anchor, axis or gear differs from nv_humanoid's (robots.md 4.6 lists the expected ones), and the
+// largest distance between our body origins and MuJoCo's at 20 random joint configurations.
 // items_per_second = control steps per wall second; per_cpu_s = control steps per CPU second of
 // the process (the rate of one busy core, the figure to read when the machine is shared).
 #include <elemental/sim/vec_env.hpp>
@@ -38,6 +39,7 @@
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
+#include <array>
 #include <map>
 #include <memory>
 #include <stdexcept>
@@ -163,6 +165,42 @@ void cross_check() {
         note("gear", jt.gear, gear);
         std::printf("  joint %-16s %s\n", jt.name, diff.empty() ? "same" : ("nv/Debian:" + diff).c_str());
     }
+    // Kinematics: the same joint angles in both models put every body origin in the same place
+    // (this checks the hinge order, axes, signs and anchors of our chain against MuJoCo's). The
+    // MJCF's 0.23 deg waist and pelvis tilts, which Debian's file lacks, move the legs by a few mm.
+    apply_nv_humanoid(m);
+    mjData* d = mj_makeData(m);
+    const tasks::humanoid_config cfg;
+    tasks::humanoid w(cfg, tasks::humanoid::make_spec(cfg));
+    rng g(11);
+    double worst_body = 0;
+    const char* worst_name = "";
+    for (int trial = 0; trial < 20; ++trial) {
+        std::array<double, 21> q{};
+        mj_resetData(m, d);
+        d->qpos[2] = 1.34;
+        for (int j = 0; j < 21; ++j) {
+            const auto& jt = hm::joints[static_cast<std::size_t>(j)];
+            q[j] = uniform(g, static_cast<float>(jt.lower_deg), static_cast<float>(jt.upper_deg)) * M_PI / 180.0;
+            const int id = mj_name2id(m, mjOBJ_JOINT, jt.name);
+            const Eigen::Vector3d axis_deb(m->jnt_axis[3 * id], m->jnt_axis[3 * id + 1], m->jnt_axis[3 * id + 2]);
+            d->qpos[m->jnt_qposadr[id]] = hm::vec(jt.axis).normalized().dot(axis_deb) < 0 ? -q[j] : q[j];
+        }
+        mj_kinematics(m, d);
+        w.set_state(btVector3(0, 0, 1.34), btQuaternion::getIdentity(), q);
+        for (int b = 0; b < 16; ++b) {
+            const int id = mj_name2id(m, mjOBJ_BODY, hm::bodies[static_cast<std::size_t>(b)].name);
+            const btVector3 ours = w.body_origin(b);
+            const double e = (ours - btVector3(d->xpos[3 * id], d->xpos[3 * id + 1], d->xpos[3 * id + 2])).length();
+            if (e > worst_body) {
+                worst_body = e;
+                worst_name = hm::bodies[static_cast<std::size_t>(b)].name;
+            }
+        }
+    }
+    std::printf("  kinematics: 20 random joint configurations, largest body-origin distance to MuJoCo's %.2g m (%s)\n",
+                worst_body, worst_name);
+    mj_deleteData(d);
     mj_deleteModel(m);
 }
 

@@ -151,6 +151,27 @@ TEST_CASE("start pose: torso at 1.34 m, the anchors where robots.md puts them, t
         CHECK(obs[12 + j] == doctest::Approx(-(w.joint_upper(j) + w.joint_lower(j)) / (w.joint_upper(j) - w.joint_lower(j))));
 }
 
+TEST_CASE("joint signs follow nv_humanoid: a negative knee folds the shin back, a negative hip_y swings the leg forward") {
+    const tasks::humanoid_config cfg;
+    humanoid w(cfg, humanoid::make_spec(cfg));
+    std::array<double, 21> q{};
+    q[6] = -1.0; // right_knee, axis (0, -1, 0)
+    w.set_state(btVector3(0, 0, 1.34), btQuaternion::getIdentity(), q);
+    CHECK(w.body_origin(hm::right_foot).x() < w.body_origin(5).x() - 0.3); // 0.39 m below the knee, turned 1 rad
+    CHECK(std::abs(w.body_origin(hm::left_foot).x() - w.body_origin(8).x()) < 5e-3); // 0.46 deg pelvis tilt
+    q = {};
+    q[11] = -1.0; // left_hip_y, axis (0, 1, 0): flexion
+    w.set_state(btVector3(0, 0, 1.34), btQuaternion::getIdentity(), q);
+    CHECK(w.body_origin(8).x() > 0.3);  // the left knee moved forward
+    q = {};
+    q[15] = 0.5; // right_shoulder1 turns the arm about (2, 1, 1): the hand moves by 0.5 rad x its lever
+    w.set_state(btVector3(0, 0, 1.34), btQuaternion::getIdentity(), q);
+    const btVector3 axis = btVector3(2, 1, 1).normalized(), shoulder = w.body_origin(10);
+    const btVector3 rest_hand = btVector3(0.36, -0.17, 1.40) - shoulder; // robots.md: hand at shoulder + (0.36, 0, 0)
+    const btVector3 expect = shoulder + rest_hand.rotate(axis, 0.5);
+    CHECK((w.body_origin(hm::right_hand) - expect).length() < 1e-6);
+}
+
 TEST_CASE("reset: the reference initial state, every observation in its range") {
     humanoid_env env({}, {.num_envs = 8, .threads = 1, .seed = 4});
     const Eigen::MatrixXf obs = env.reset();
