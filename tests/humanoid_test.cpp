@@ -434,6 +434,20 @@ TEST_CASE("config: defaults, overrides and bad values") {
         return std::string("none");
     };
     CHECK(tag_of({{"gravity", -5.0}}) == "elemental.config.unknown_key");
+    CHECK(tag_of({{"implicit_damping_threshold", -1.0}}) == "elemental.config.range");
+    // The spring-dampers near the explicit stability limit are solver rows: hip_z (I_eff 0.03
+    // kg m^2, d 5), the ankles (0.02, d 1); the knee (d 0.1) and hip_y (I_eff 1.4) are torques.
+    const tasks::humanoid_config def;
+    humanoid w(def, humanoid::make_spec(def));
+    CHECK(w.effective_inertia(4) == doctest::Approx(0.029).epsilon(0.05));
+    CHECK(w.implicit_passive(4));
+    CHECK(w.implicit_passive(10));
+    CHECK(w.implicit_passive(7));
+    CHECK_FALSE(w.implicit_passive(6));
+    CHECK_FALSE(w.implicit_passive(5));
+    const auto all_rows = config_of({{"implicit_damping_threshold", 0.0}});
+    humanoid v(all_rows, humanoid::make_spec(all_rows));
+    for (int j = 0; j < 21; ++j) CHECK(v.implicit_passive(j));
     CHECK(tag_of({{"termination_height", -1.0}}) == "elemental.config.range");
     CHECK(tag_of({{"target_x", 0.0}}) == "elemental.config.range");
 }

@@ -43,10 +43,14 @@
 ///   added to the inertia of the link the joint turns, about the joint axis: exact for that
 ///   joint's own diagonal term, and it also adds to the couplings with the joints above it.
 /// - Joint stiffness and damping: the file's per-class values act as MuJoCo applies them, a
-///   passive spring towards 0 and a damper (`passive_joint_forces`), solved implicitly as one soft
-///   row per joint (sim/bullet_world.hpp's `implicit_pd_drive` with target 0): as explicit torques
-///   the hip_z dampers (5 N m s/rad on a leg turning about its own long axis) are unstable at the
-///   8.3 ms substep. Whether IsaacGym applies them with drive mode NONE is not in the
+///   passive spring towards 0 and a damper (`passive_joint_forces`). Where an explicit damper
+///   would be near its stability limit (d h / I_eff >= `implicit_damping_threshold` 0.15, I_eff the
+///   joint's reduced inertia at the start pose: abdomen_z, hip_z, ankles, shoulders, 11 joints) it
+///   is solved implicitly as a soft solver row (sim/bullet_world.hpp's `implicit_pd_drive`,
+///   target 0); elsewhere it is an explicit torque each substep. All explicit, the hip_z dampers
+///   (5 N m s/rad on a leg turning about its own long axis, I_eff 0.03 kg m^2) explode the model
+///   within 0.2 s; all implicit (threshold 0) costs 1.2-1.5x the step time for 1 physics blow-up per
+///   64k random-action steps instead of 4. Whether IsaacGym applies them with drive mode NONE is not in the
 ///   repository (robots.md 4.5); `passive_joint_forces: false` drops them.
 /// - Joint limits: speculative limit rows (sim/bullet_world.hpp's `speculative_joint_limit`)
 ///   instead of MuJoCo's soft limits (solimplimit 0 0.99 0.01) or PhysX's hard ones.
@@ -153,6 +157,9 @@ struct humanoid_config {
     // model
     double density = 1000.0;          ///< kg/m^3 of every geom (MuJoCo's default)
     bool passive_joint_forces = true; ///< the file's joint stiffness (towards 0) and damping, as MuJoCo applies them
+    /// A joint's spring-damper is an implicit solver row when damping x substep / effective
+    /// inertia reaches this (explicit torques are unstable near 2), else explicit torques; 0 = all rows.
+    double implicit_damping_threshold = 0.15;
     bool self_collision = true;       ///< bodies collide with all but their parent and children
     double friction = 1.0;            ///< of the ground and of every geom (Bullet multiplies them)
     double max_joint_speed = 100.0;   ///< rad/s; faster (or 0.3 rad past a limit) is a physics blow-up
@@ -183,6 +190,7 @@ struct humanoid_config {
         c.init_vel_noise = r.number("init_vel_noise", c.init_vel_noise, 0.0, 100.0);
         c.density = r.number("density", c.density, 0.01, 1e5);
         c.passive_joint_forces = r.boolean("passive_joint_forces", c.passive_joint_forces);
+        c.implicit_damping_threshold = r.number("implicit_damping_threshold", c.implicit_damping_threshold, 0.0, 100.0);
         c.self_collision = r.boolean("self_collision", c.self_collision);
         c.friction = r.number("friction", c.friction, 0.0, 10.0);
         c.max_joint_speed = r.number("max_joint_speed", c.max_joint_speed, 1.0, 1e4);
@@ -459,7 +467,9 @@ public:
             body_->clearForcesAndTorques();
             for (int j = 0; j < num_dofs; ++j) {
                 const auto& jt = humanoid_model::joints[static_cast<std::size_t>(j)];
-                const double tau = static_cast<double>(action[j]) * jt.gear * cfg_.power_scale;
+                double tau = static_cast<double>(action[j]) * jt.gear * cfg_.power_scale;
+                if (explicit_passive_[static_cast<std::size_t>(j)])
+                    tau -= jt.stiffness * body_->getJointPos(j) + jt.damping * body_->getJointVel(j);
                 dof_force_[j] = tau;
                 body_->addJointTorque(j, tau);
             }
@@ -599,6 +609,10 @@ public:
         return p.link < 0 ? body_->localPosToWorld(-1, local) : body_->localPosToWorld(p.link, local);
     }
     [[nodiscard]] const std::array<double, num_dofs>& dof_forces() const noexcept { return dof_force_; }
+    /// Joint j's spring-damper is an implicit solver row (else an explicit torque, or none).
+    [[nodiscard]] bool implicit_passive(int j) const { return passive_[static_cast<std::size_t>(j)] != nullptr; }
+    /// Joint j's effective inertia at the start pose (kg m^2), which decides `implicit_passive`.
+    [[nodiscard]] double effective_inertia(int j) const { return effective_inertia_[static_cast<std::size_t>(j)]; }
 
     /// A view from the robot's right (the -y side), turned 20 deg towards its front, a little from above.
     [[nodiscard]] render::camera_hint camera_hint() const {
@@ -788,8 +802,35 @@ private:
         // The file's joint springs (rest angle 0) and dampers, solved implicitly: as explicit
         // torques the damper of a hip_z (5 N m s/rad on the leg turning about its own long axis,
         // ~0.02 kg m^2) has d h / I > 2 at h = 8.3 ms and the model explodes within 0.2 s.
+        // Effective inertia of each joint at the start pose: the reduced inertia I_sub I_rest /
+        // (I_sub + I_rest) of the two sides it turns against each other, about its axis, plus
+        // its armature. Where the explicit damper's d h / I stays below the threshold, the
+        // spring-damper is an explicit torque (cheaper: each row costs an articulated-body pass).
+        auto about_axis = [&](int p, const Eigen::Vector3d& a, const Eigen::Vector3d& n) {
+            const mass_properties& m = part_mass[static_cast<std::size_t>(p)];
+            return n.dot(m.inertia * n) + m.mass * (m.com - a).cross(n).squaredNorm();
+        };
+        auto below = [&](int link, int j) { // link is j or a descendant of j
+            for (; link >= 0; link = parent[static_cast<std::size_t>(link)])
+                if (link == j) return true;
+            return false;
+        };
+        const double h = cfg_.control_dt / cfg_.substeps;
+        for (int j = 0; j < num_dofs; ++j) {
+            const auto& jt = joints[static_cast<std::size_t>(j)];
+            const Eigen::Vector3d& n = axes_world_[static_cast<std::size_t>(j)];
+            const Eigen::Vector3d& a = anchors_world_[static_cast<std::size_t>(j)];
+            double sub = 0, rest = 0;
+            for (int p = 0; p < num_parts; ++p)
+                (below(parts_[static_cast<std::size_t>(p)].link, j) ? sub : rest) += about_axis(p, a, n);
+            effective_inertia_[static_cast<std::size_t>(j)] = sub * rest / (sub + rest) + jt.armature;
+            explicit_passive_[static_cast<std::size_t>(j)] =
+                cfg_.passive_joint_forces && cfg_.implicit_damping_threshold > 0 &&
+                jt.damping * h / effective_inertia_[static_cast<std::size_t>(j)] < cfg_.implicit_damping_threshold;
+        }
         if (cfg_.passive_joint_forces)
             for (int j = 0; j < num_dofs; ++j) {
+                if (explicit_passive_[static_cast<std::size_t>(j)]) continue;
                 const auto& jt = joints[static_cast<std::size_t>(j)];
                 auto d = std::make_unique<detail::islanded<implicit_pd_drive>>(body_, j, jt.stiffness, jt.damping, 1e9);
                 d->finalizeMultiDof(); // allocates the row's impulse slot, which reset clears
@@ -903,7 +944,9 @@ private:
     int num_parts_ = 0;
     std::array<const btCollisionObject*, 2> feet_{};
     std::array<speculative_joint_limit*, num_dofs> limits_{};
-    std::array<implicit_pd_drive*, num_dofs> passive_{}; ///< null without passive_joint_forces
+    std::array<implicit_pd_drive*, num_dofs> passive_{}; ///< implicit spring-dampers (null: explicit or none)
+    std::array<bool, num_dofs> explicit_passive_{};
+    std::array<double, num_dofs> effective_inertia_{};
     std::array<Eigen::Vector3d, num_dofs> axes_world_{}, anchors_world_{};
     btVector3 base_com_{0, 0, 0};                               ///< torso+head COM in the torso frame
     btQuaternion base_principal_ = btQuaternion::getIdentity(); ///< base principal axes in the torso frame
