@@ -1,7 +1,8 @@
-// `elemental run` on BallBalance, Quadcopter and Anymal through the real command at a smoke budget (one
+// `elemental run` on BallBalance, Quadcopter, Anymal and Humanoid through the real command at a smoke budget (one
 // iteration, one sample, one IRL step of two PPO epochs on 128 worlds, 8 evaluation worlds): the
-// run completes, demonstrates with the task's committed expert and writes a summary whose success
-// is the task's metric and in its range. `elemental tasks -v` lists both with their layouts.
+// run completes, demonstrates with the task's committed expert (Humanoid, which has none yet: a
+// random policy's demonstrations, given with --demos) and writes a summary whose success is the
+// task's metric and in its range. `elemental tasks -v` lists them with their layouts.
 #include <elemental/util/atomic_file.hpp>
 #include <elemental/util/config.hpp>
 
@@ -59,14 +60,16 @@ fs::path smoke_config(const std::string& task, const fs::path& dir, const json& 
     return p;
 }
 
-json smoke_run(const std::string& task, const json& task_keys = json::object()) {
+/// `extra`: more arguments of `elemental run` (own demonstrations for a task without an expert).
+json smoke_run(const std::string& task, const json& task_keys = json::object(), const std::vector<std::string>& extra = {}) {
     const auto dir = scratch(task);
     ::setenv("XDG_CACHE_HOME", (dir / "cache").c_str(), 1);
     const fs::path out = dir / "run";
-    const int rc = run({cli, "run", "--task", task, "--config", smoke_config(task, dir, task_keys).string(), "--iterations", "1",
-                        "--samples", "1", "--irl-iterations", "1", "--policy-epochs", "2", "--threads", "2", "--seed",
-                        "3", "--out", out.string()},
-                       dir / "run.log");
+    std::vector<std::string> args{cli, "run", "--task", task, "--config", smoke_config(task, dir, task_keys).string(), "--iterations", "1",
+                                  "--samples", "1", "--irl-iterations", "1", "--policy-epochs", "2", "--threads", "2", "--seed",
+                                  "3", "--out", out.string()};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const int rc = run(args, dir / "run.log");
     INFO("log: " << elemental::read_file(dir / "run.log"));
     REQUIRE(rc == 0);
     REQUIRE(fs::exists(out / "summary.json"));
@@ -76,7 +79,7 @@ json smoke_run(const std::string& task, const json& task_keys = json::object()) 
 
 } // namespace
 
-TEST_CASE("elemental tasks -v lists ballbalance and quadcopter with their layouts") {
+TEST_CASE("elemental tasks -v lists ballbalance, quadcopter and humanoid with their layouts") {
     REQUIRE_MESSAGE(!cli.empty(), "the elemental command is built with the tests");
     const auto dir = scratch("tasks");
     REQUIRE(run({cli, "tasks", "-v"}, dir / "tasks.log") == 0);
@@ -85,6 +88,7 @@ TEST_CASE("elemental tasks -v lists ballbalance and quadcopter with their layout
     CHECK(out.find("sensor_torques_z") != std::string::npos);
     CHECK(out.find("quadcopter") != std::string::npos);
     CHECK(out.find("rotor_joint_positions") != std::string::npos);
+    CHECK(out.find("humanoid  obs 108  act 21  episode 1000") != std::string::npos);
 }
 
 TEST_CASE("elemental run --task ballbalance completes at a smoke budget") {
@@ -117,4 +121,23 @@ TEST_CASE("elemental run --task anymal completes at a smoke budget") {
     MESSAGE("anymal smoke run: success (minus the velocity-tracking error) " << success);
     CHECK(success <= 0.0);
     CHECK(success >= -6.0);
+}
+
+TEST_CASE("elemental run --task humanoid completes at a smoke budget on a random policy's demonstrations") {
+    REQUIRE_MESSAGE(!cli.empty(), "the elemental command is built with the tests");
+    // Humanoid has no committed expert yet: demonstrations of uniform-random actions (README,
+    // "Add your own task": your own demonstrations with --demos), 100-step episodes.
+    const auto dir = scratch("humanoid_demos");
+    const fs::path demos = dir / "demos";
+    const fs::path cfg = smoke_config("humanoid", dir, json{{"max_episode_length", 100}});
+    REQUIRE(run({cli, "demos", "--task", "humanoid", "--config", cfg.string(), "--policy", "random", "--num", "3", "--seed", "2",
+                 "--no-random-demo", "--out", demos.string()},
+                dir / "demos.log") == 0);
+    REQUIRE(fs::exists(demos / "visual_demo.png"));
+    const json s = smoke_run("humanoid", json{{"max_episode_length", 100}}, {"--demos", demos.string()});
+    CHECK(s.at("task") == "humanoid");
+    const double success = s.at("best").at("eval").at("success").get<double>();
+    MESSAGE("humanoid smoke run: success (mean forward progress, m/s) " << success);
+    CHECK(std::isfinite(success));
+    CHECK(std::abs(success) < 5.0);
 }
