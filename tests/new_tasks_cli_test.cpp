@@ -1,7 +1,7 @@
 // `elemental run` on BallBalance, Quadcopter, Anymal and Humanoid through the real command at a smoke budget (one
 // iteration, one sample, one IRL step of two PPO epochs on 128 worlds, 8 evaluation worlds): the
-// run completes, demonstrates with the task's committed expert (Humanoid, which has none yet: a
-// random policy's demonstrations, given with --demos) and writes a summary whose success is the
+// run completes, demonstrates with the task's committed expert (Humanoid: a random policy's
+// demonstrations, given with --demos as a user's own would be) and writes a summary whose success is the
 // task's metric and in its range. `elemental tasks -v` lists them with their layouts.
 #include <elemental/util/atomic_file.hpp>
 #include <elemental/util/config.hpp>
@@ -125,8 +125,8 @@ TEST_CASE("elemental run --task anymal completes at a smoke budget") {
 
 TEST_CASE("elemental run --task humanoid completes at a smoke budget on a random policy's demonstrations") {
     REQUIRE_MESSAGE(!cli.empty(), "the elemental command is built with the tests");
-    // Humanoid has no committed expert yet: demonstrations of uniform-random actions (README,
-    // "Add your own task": your own demonstrations with --demos), 100-step episodes.
+    // Demonstrations of uniform-random actions given with --demos (README, "Add your own task":
+    // your own demonstrations), 100-step episodes: the path that needs no expert.
     const auto dir = scratch("humanoid_demos");
     const fs::path demos = dir / "demos";
     const fs::path cfg = smoke_config("humanoid", dir, json{{"max_episode_length", 100}});
