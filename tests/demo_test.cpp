@@ -14,6 +14,7 @@
 
 #include <doctest/doctest.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -423,5 +424,34 @@ TEST_CASE("`elemental demos` writes five demonstrations and the pictures, the sa
     const std::string err = slurp(c / "err.txt");
     CHECK(err == "elemental: [elemental.config.policy] --policy linear:1,2 has 2 gains; task cartpole needs act_dim x "
                  "obs_dim = 4\n");
+}
+
+TEST_CASE("scripts/demo_summary.py reads what `elemental demos` writes: one line per demonstration") {
+    const std::string cli = ELEMENTAL_CLI_PATH;
+    REQUIRE_FALSE(cli.empty());
+    const fs::path d = scratch("cli_summary");
+    const std::string demos = cli + " demos --task cartpole --out " + d.string() +
+                              " --policy linear:0.02,0.05,0.5,0.1 --num 3 --no-random-demo > " + (d / "log.txt").string() + " 2>&1";
+    REQUIRE(std::system(demos.c_str()) == 0);
+    const std::string script = std::string(ELEMENTAL_SOURCE_DIR) + "/scripts/demo_summary.py";
+    const std::string sum = "python3 " + script + " " + d.string() + " --obs 0,2 > " + (d / "summary.txt").string() + " 2>&1";
+    REQUIRE(std::system(sum.c_str()) == 0);
+    const std::string text = slurp(d / "summary.txt");
+    const demo_set set = load_demos(d, cartpole_spec());
+    REQUIRE(set.size() == 3);
+    CHECK(text.find("cartpole: 3 demonstrations of linear:0.02,0.05,0.5,0.1 (seed 1, mean actions)") != std::string::npos);
+    for (int i = 0; i < 3; ++i) {
+        // Each line's length and return are the saved trajectory's.
+        const auto& t = set.trajectories[static_cast<std::size_t>(i)];
+        char want[96];
+        std::snprintf(want, sizeof want, "demo %d: length %d, return %.1f", i, static_cast<int>(t.length()),
+                      static_cast<double>(t.rewards.sum()));
+        CAPTURE(want);
+        CHECK(text.find(want) != std::string::npos);
+    }
+    CHECK(text.find("obs[2] pole_angle first ") != std::string::npos);
+    const std::string bad = "python3 " + script + " " + d.string() + " --obs 4 > " + (d / "bad.txt").string() + " 2>&1";
+    CHECK(std::system(bad.c_str()) != 0);
+    CHECK(slurp(d / "bad.txt") == "demo_summary: --obs 4 is outside [0, 3]\n");
 }
 #endif

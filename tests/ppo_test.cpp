@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <string_view>
 #include <tuple>
 
@@ -355,6 +356,43 @@ TEST_CASE("elemental train / eval: the files they write, bad input gets one clea
     std::tie(rc, text) = run_command(cli + " eval --task cartpole --episodes 4 --policy " + out + "/policy.json");
     CHECK(rc == 0);
     CHECK(text.find("eval cartpole: 4 episodes") != std::string::npos);
+
+    // --keep-best: each checkpoint is evaluated and the best kept, and training is unchanged by it.
+    const std::string kept = (dir / "kept").string();
+    std::tie(rc, text) = run_command(cli + " train --task cartpole --reward gt --epochs 2 --num-envs 32 --threads 1 "
+                                           "--checkpoint-every 1 --keep-best 3 --out " + kept);
+    CHECK(rc == 0);
+    CHECK(text.find("best of the checkpoints (3 episodes each): epoch ") != std::string::npos);
+    REQUIRE(fs::exists(dir / "kept" / "best.json"));
+    const json best = read_json_file(dir / "kept" / "best.json");
+    CHECK(best.at("task") == "cartpole");
+    const int best_epoch = best.at("best").at("epoch").get<int>();
+    CHECK((best_epoch == 1 || best_epoch == 2));
+    CHECK(best.at("best").at("episodes") == 3);
+    {
+        std::ifstream m(dir / "kept" / "metrics.jsonl");
+        std::string line;
+        int evaluated = 0;
+        double top = -1;
+        while (std::getline(m, line)) {
+            const json e = json::parse(line);
+            if (e.contains("eval_success")) {
+                ++evaluated;
+                top = std::max(top, e.at("eval_success").get<double>());
+            }
+        }
+        CHECK(evaluated == 2);
+        CHECK(best.at("best").at("success").get<double>() == doctest::Approx(top));
+    }
+    CHECK(read_json_file(dir / "kept" / "summary.json").at("keep_best").at("epoch") == best_epoch);
+    // The evaluation runs on its own worlds: the trained weights equal those of a run without it.
+    json a = read_json_file(dir / "kept" / "policy.json"), b = policy;
+    for (json* p : {&a, &b}) p->erase("trained");
+    CHECK(a == b);
+    std::tie(rc, text) = run_command(cli + " train --task cartpole --epochs 1 --checkpoint-every 0 --keep-best 3 --out " + kept);
+    CHECK(rc != 0);
+    CHECK(text.find("[elemental.config.range] --keep-best 3 evaluates at checkpoints, but --checkpoint-every is 0") !=
+          std::string::npos);
 
     std::tie(rc, text) = run_command(cli + " eval --task ant --policy " + out + "/policy.json");
     CHECK(rc != 0);

@@ -27,6 +27,9 @@ inline void register_train(CLI::App& app) {
     cmd->add_option("--init", o->init, "Continue from a policy.json or checkpoint.json (Adam restarts)");
     cmd->add_option("--checkpoint-every", o->checkpoint_every, "Epochs between OUT/checkpoint.json writes (0: none)")
         ->capture_default_str();
+    cmd->add_option("--keep-best", o->keep_best,
+                    "Addition of ours: evaluate each checkpoint on this many episodes and keep the best as OUT/best.json (0: off)")
+        ->capture_default_str();
     cmd->callback([o] {
         const int rc = with_task(o->task, [&]<class W>(std::type_identity<W>) { return train_policy<W>(*o, std::cerr, stderr_is_terminal(), std::cout); });
         if (rc != 0) throw CLI::RuntimeError(rc);

@@ -5,8 +5,16 @@
 /// place on a terminal), and an output directory with policy.json (the weights, with "task",
 /// obs_dim and act_dim so that eval and demos can refuse a policy of another task), metrics.jsonl
 /// (one JSON object per epoch), config.json (every setting as resolved) and summary.json.
+///
+/// `keep_best` (an addition of ours, off by default): at every checkpoint the mean-action policy
+/// is evaluated on that many fresh episodes (`evaluate_episodes`, its own seed stream, so the
+/// training itself is unchanged) and the best so far by the task's success metric (ties: the
+/// larger mean return) is kept as best.json. It exists because a ground-truth reward can pay
+/// more for a behaviour its own success metric does not count: FrankaCabinet's reference reward
+/// pays a drawer held just short of the 0.39 m that ends the episode (README, "FrankaCabinet").
 #include <elemental/rl/ppo.hpp>
 #include <elemental/run/config.hpp>
+#include <elemental/run/evaluate.hpp>
 #include <elemental/sim/vec_env.hpp>
 #include <elemental/util/atomic_file.hpp>
 
@@ -35,7 +43,15 @@ struct train_options {
     /// Adam's moments start afresh). "" = a fresh policy from the seed.
     std::string init;
     int checkpoint_every = 20; ///< epochs between checkpoint.json writes (0: none)
+    /// Episodes of the evaluation at each checkpoint that picks best.json (0: none; needs
+    /// checkpoint_every > 0). The best starts afresh in a run continued with `init`.
+    int keep_best = 0;
 };
+
+/// The stream of keep_best's evaluation worlds: not the training worlds' and not `elemental
+/// eval`'s default seed, so that the episodes reported by eval did not pick the checkpoint.
+inline std::uint64_t keep_best_seed(std::uint64_t seed) { return derive_seed(seed, 0x4245535445564Cull); } // "BESTEVL"
+
 
 /// 1234567 -> "1.23M", 98304 -> "98.3k".
 inline std::string human_count(double x) {
@@ -102,6 +118,12 @@ int train_policy(const train_options& o, std::ostream& progress, bool tty, std::
     if (o.threads < 1 || o.threads > 256)
         throw config_error("elemental.config.range", "--threads " + std::to_string(o.threads) + " is outside [1, 256]");
     if (o.epochs < 0) throw config_error("elemental.config.range", "--epochs " + std::to_string(o.epochs) + " must be >= 0");
+    if (o.keep_best < 0 || o.keep_best > 100000)
+        throw config_error("elemental.config.range", "--keep-best " + std::to_string(o.keep_best) + " is outside [0, 100000]");
+    if (o.keep_best > 0 && o.checkpoint_every <= 0)
+        throw config_error("elemental.config.range", "--keep-best " + std::to_string(o.keep_best) +
+                                                         " evaluates at checkpoints, but --checkpoint-every is " +
+                                                         std::to_string(o.checkpoint_every));
     const int epochs = o.epochs ? o.epochs : pcfg.max_epochs;
     const std::filesystem::path out = o.out.empty() ? std::filesystem::path("runs") / ("train-" + o.task + "-" + std::to_string(o.seed)) : std::filesystem::path(o.out);
 
@@ -119,17 +141,37 @@ int train_policy(const train_options& o, std::ostream& progress, bool tty, std::
                      {"train", {{"num_envs", num_envs}}}};
     write_file_atomic(out / "config.json", resolved.dump(2) + "\n");
 
-        auto metrics = std::make_shared<std::string>();
+    auto metrics = std::make_shared<std::string>();
+    json best_eval = nullptr; // keep_best: what best.json scored
     agent.on_epoch([&, metrics](const epoch_stats& s) {
-        *metrics += epoch_json(s).dump() + "\n";
-        if (s.epoch % 20 == 0) write_file_atomic(out / "metrics.jsonl", *metrics);
+        json record = epoch_json(s);
         if (o.checkpoint_every > 0 && s.epoch % o.checkpoint_every == 0) {
             // A policy file `--init` (and eval, demos) can read, so an interrupted run continues.
             json ck = agent.to_json();
             ck["task"] = o.task;
             ck["checkpoint"] = {{"epoch", s.epoch}, {"env_steps", s.env_steps}, {"seed", o.seed}, {"init", o.init}};
             write_file_atomic(out / "checkpoint.json", ck.dump() + "\n");
+            if (o.keep_best > 0) {
+                // A copy read back from the checkpoint: what best.json holds is what was scored.
+                ppo scored = ppo::from_json(ck);
+                const policy_eval e = evaluate_episodes<W>(scored, tcfg, o.keep_best, o.threads, keep_best_seed(o.seed));
+                record["eval_success"] = e.success;
+                record["eval_return"] = e.mean_return;
+                const bool better = best_eval.is_null() || e.success > best_eval.at("success").get<double>() ||
+                                    (e.success == best_eval.at("success").get<double>() &&
+                                     e.mean_return > best_eval.at("mean_return").get<double>());
+                if (better) {
+                    best_eval = {{"epoch", s.epoch}, {"env_steps", s.env_steps}, {"episodes", e.episodes},
+                                 {"seed", keep_best_seed(o.seed)}, {"success_name", spec.success_name},
+                                 {"success", e.success}, {"episode_length", e.episode_length},
+                                 {"mean_return", e.mean_return}};
+                    ck["best"] = best_eval;
+                    write_file_atomic(out / "best.json", ck.dump() + "\n");
+                }
+            }
         }
+        *metrics += record.dump() + "\n";
+        if (s.epoch % 20 == 0) write_file_atomic(out / "metrics.jsonl", *metrics);
         const std::string line = progress_line(s, spec);
         if (tty) progress << "\r" << line << "\x1b[K" << std::flush;
         else progress << line << "\n";
@@ -167,6 +209,7 @@ int train_policy(const train_options& o, std::ostream& progress, bool tty, std::
                           {"final_episode_length", num(rep.final_episode_length)},
                           {"final_reward", num(rep.final_reward)},
                           {"diverged", rep.diverged},
+                          {"keep_best", best_eval},
                           {"note", rep.note}};
     write_file_atomic(out / "summary.json", summary.dump(2) + "\n");
 
@@ -177,6 +220,10 @@ int train_policy(const train_options& o, std::ostream& progress, bool tty, std::
     out_text << "mean episode length " << fixed(rep.final_episode_length, 1) << ", reward "
               << fixed(rep.final_reward, 3) << "/step\n"
               << "policy: " << (out / "policy.json").string() << "\n";
+    if (!best_eval.is_null())
+        out_text << "best of the checkpoints (" << o.keep_best << " episodes each): epoch " << best_eval.at("epoch").get<int>()
+                 << ", " << spec.success_name << " " << fixed(best_eval.at("success").get<double>(), 3) << ": "
+                 << (out / "best.json").string() << "\n";
     if (!rep.note.empty()) progress << "elemental: note: " << rep.note << "\n";
     if (rep.diverged) {
         progress << "elemental: [elemental.ppo.diverged] training stopped: " << rep.note << "\n";
