@@ -357,6 +357,26 @@ TEST_CASE("elemental train / eval: the files they write, bad input gets one clea
     CHECK(rc == 0);
     CHECK(text.find("eval cartpole: 4 episodes") != std::string::npos);
 
+    // --policy random: the paper's Random row from one command; the same seed, the same figures.
+    std::tie(rc, text) = run_command(cli + " eval --task cartpole --policy random --episodes 50 --threads 1");
+    CHECK(rc == 0);
+    const std::string head = "eval cartpole: 50 episodes of random (uniform actions in [-1, 1]): mean episode length ";
+    REQUIRE(text.find(head) != std::string::npos);
+    const double random_length = std::stod(text.substr(text.find(head) + head.size()));
+    CHECK(random_length > 5);
+    CHECK(random_length < 100); // uniform pushes lose the pole in tens of steps (README's Random row)
+    auto [rc2, text2] = run_command(cli + " eval --task cartpole --policy random --episodes 50 --threads 2");
+    CHECK(rc2 == 0);
+    CHECK(text2 == text);
+    // A mean-per-step metric is also given over all steps (longer episodes weigh more).
+    const std::string ant_json = (dir / "ant_random.json").string();
+    std::tie(rc, text) = run_command(cli + " eval --task ant --policy random --episodes 4 --threads 1 --out " + ant_json);
+    CHECK(rc == 0);
+    CHECK(text.find("; over all steps ") != std::string::npos);
+    const json ant = read_json_file(ant_json);
+    CHECK(ant.at("step_success").is_number());
+    CHECK(std::abs(ant.at("step_success").get<double>()) < 1.0); // a random ant does not travel
+
     // --keep-best: each checkpoint is evaluated and the best kept, and training is unchanged by it.
     const std::string kept = (dir / "kept").string();
     std::tie(rc, text) = run_command(cli + " train --task cartpole --reward gt --epochs 2 --num-envs 32 --threads 1 "
