@@ -88,6 +88,8 @@ struct demo_set {
         const auto& t = trajectories[static_cast<std::size_t>(i)];
         if (success == success_kind::episode_length) return t.length();
         if (success == success_kind::episode_success) return t.length() ? static_cast<double>(t.success.sum()) : 0.0;
+        if (success == success_kind::consecutive_successes) // the goal count at the last step
+            return t.length() ? static_cast<double>(t.success[t.length() - 1]) : 0.0;
         return t.length() ? static_cast<double>(t.success.mean()) : 0.0;
     }
 
@@ -133,6 +135,7 @@ namespace demo_detail {
 inline const char* success_kind_name(success_kind k) {
     return k == success_kind::episode_length ? "episode_length"
            : k == success_kind::episode_success ? "episode_success"
+           : k == success_kind::consecutive_successes ? "consecutive_successes"
                                                : "mean_per_step";
 }
 
@@ -270,6 +273,7 @@ inline demo_set load_demos(const std::filesystem::path& dir, const task_spec* sp
             const std::string kind = h["success"].value("kind", "episode_length");
             d.success = kind == "mean_per_step"     ? success_kind::mean_per_step
                         : kind == "episode_success" ? success_kind::episode_success
+                        : kind == "consecutive_successes" ? success_kind::consecutive_successes
                                                     : success_kind::episode_length;
         }
     }

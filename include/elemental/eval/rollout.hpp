@@ -129,7 +129,8 @@ rollout_stats evaluate_policy(E& env, const act_fn& act, F* features, const Eige
                 if (spec.success == success_kind::episode_length) {
                     success_sum += b.episode_length[si];
                     ++success_n;
-                } else if (spec.success == success_kind::episode_success) {
+                } else if (spec.success == success_kind::episode_success ||
+                           spec.success == success_kind::consecutive_successes) {
                     success_sum += b.success[i];
                     ++success_n;
                 }

@@ -54,7 +54,9 @@ policy_eval evaluate_episodes(ppo& policy, const typename W::config& tcfg, int e
             const auto si = static_cast<std::size_t>(i);
             if (length[si] > 0) continue; // this world's first episode is over
             ret[si] += b.reward[i];
-            per_step[si] += b.success[i];
+            // consecutive_successes: the signal is the episode's goal count so far; keep its last value
+            if (spec.success == success_kind::consecutive_successes) per_step[si] = b.success[i];
+            else per_step[si] += b.success[i];
             if (b.done[si]) {
                 length[si] = b.episode_length[si];
                 --remaining;
@@ -70,7 +72,9 @@ policy_eval evaluate_episodes(ppo& policy, const typename W::config& tcfg, int e
         len_sum += length[si];
         ret_sum += ret[si];
         // episode_success: the signal is 1 at the last step of a successful episode, else 0
-        succ_sum += spec.success == success_kind::episode_success ? per_step[si] : per_step[si] / length[si];
+        // consecutive_successes: the goals reached in the episode
+        const bool whole = spec.success == success_kind::episode_success || spec.success == success_kind::consecutive_successes;
+        succ_sum += whole ? per_step[si] : per_step[si] / length[si];
     }
     r.episode_length = len_sum / n;
     r.mean_return = ret_sum / n;

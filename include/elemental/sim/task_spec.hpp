@@ -42,6 +42,12 @@ enum class success_kind {
     /// (FrankaCabinet: the drawer opened). Training reports the reference's carried value
     /// (`success_signal`); evaluation the fraction of its episodes that succeeded.
     episode_success,
+    /// IsaacGym's hand tasks (AllegroHand, ShadowHand): the world's success signal is the number
+    /// of goals reached so far in its episode (`successes`); the metric is the running average
+    /// over finished episodes, `cons = av sum(successes * resets) / num_resets + (1 - av) cons_prev`
+    /// in every step in which episodes end (av = `task_spec::success_av_factor`), carried
+    /// otherwise (`success_signal`); evaluation reports the mean goals per episode.
+    consecutive_successes,
 };
 
 /// Which visual demonstration a task gets (DESIGN.md, "Demonstrations and pictures").
@@ -59,6 +65,8 @@ struct task_spec {
     success_kind success = success_kind::episode_length;
     std::string success_name; ///< e.g. "mean episode length"
     visual_demo_kind visual = visual_demo_kind::superimposed;
+    /// consecutive_successes only: the running average's factor (IsaacGym's av_factor, 0.1).
+    double success_av_factor = 0.1;
     /// Non-empty: the layout block is never put in a prompt, even with run.prompt_layout, and this
     /// says why (e.g. a variant that permutes the observation: the observation code shows it).
     std::string layout_withheld;
@@ -109,10 +117,11 @@ inline constexpr int success_window_steps = 100;
 /// in which no episode ends (IsaacGym's Cartpole and BallBalance: "else zeros"); for
 /// episode_success tasks the fraction of the episodes ending in this step that succeeded (NaN
 /// when none ends; the training window uses `success_signal`, which carries the value on as the
-/// reference does).
+/// reference does); for consecutive_successes the mean goal count of the episodes ending in this
+/// step (NaN when none ends; `success_signal` averages it as the reference does).
 inline double step_success(const task_spec& spec, const step_batch& b) {
     if (spec.success == success_kind::mean_per_step) return static_cast<double>(b.success.mean());
-    if (spec.success == success_kind::episode_success) {
+    if (spec.success == success_kind::episode_success || spec.success == success_kind::consecutive_successes) {
         double hits = 0;
         int ended = 0;
         for (int i = 0; i < b.size(); ++i)
@@ -137,12 +146,27 @@ inline double step_success(const task_spec& spec, const step_batch& b) {
 /// steps (FrankaCabinet, reference/isaacgym_tasks.md: `cs = where(reset, successes * reset,
 /// cs_prev).mean()`): each world contributes its success if its episode ended in this step and
 /// the previous step's value otherwise, so a step in which no episode ends repeats the last
-/// value, and the value starts at 0. One signal follows one stream of steps (a training run, its
-/// continued episodes included); `reset()` starts it again with the worlds.
+/// value, and the value starts at 0. consecutive_successes (AllegroHand, reference/isaacgym_tasks.md:
+/// `cons = where(num_resets > 0, av * sum(successes * resets) / num_resets + (1 - av) * cons_prev,
+/// cons_prev)`) also starts at 0 and carries over the steps in which no episode ends. One signal
+/// follows one stream of steps (a training run, its continued episodes included); `reset()`
+/// starts it again with the worlds.
 struct success_signal {
-    double carried = 0.0; ///< the previous step's value (episode_success)
+    double carried = 0.0; ///< the previous step's value (episode_success, consecutive_successes)
 
     double step(const task_spec& spec, const step_batch& b) {
+        if (spec.success == success_kind::consecutive_successes) {
+            double finished = 0;
+            int resets = 0;
+            for (int i = 0; i < b.size(); ++i)
+                if (b.done[static_cast<std::size_t>(i)]) {
+                    finished += b.success[i];
+                    ++resets;
+                }
+            if (resets > 0)
+                carried = spec.success_av_factor * finished / resets + (1.0 - spec.success_av_factor) * carried;
+            return carried;
+        }
         if (spec.success != success_kind::episode_success) return step_success(spec, b);
         const int n = b.size();
         if (n == 0) return carried;
