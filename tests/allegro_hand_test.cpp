@@ -131,3 +131,297 @@ TEST_CASE("model: the palm, the fingers and the thumb where robots.md 7.3 puts t
     CHECK(std::abs(a1.dot(pz)) < 1e-3);
     CHECK(a14.dot(pz) == doctest::Approx(1.0).epsilon(1e-3));
 }
+
+namespace {
+
+struct rest_result {
+    double drift = 0, turn = 0, speed = 0, z = 0;
+    double settled_y = 0; ///< where the cube came to rest along the fingers (start: -0.2)
+};
+/// The cube dropped from the reference's start pose onto the open hand: settle 0.5 s, then the
+/// drift and turn over the next 2 s and the speed at the end.
+rest_result rest_on_open_hand(const tasks::allegro_hand_config& cfg) {
+    allegro_hand w(cfg, allegro_hand::make_spec(cfg));
+    open_hand_start(w);
+    std::array<double, 16> q{};
+    q[12] = allegro_hand::lower(12);
+    const auto a = action_for(q);
+    for (int t = 0; t < 15; ++t) w.step(a.data());
+    const btVector3 p0 = w.object_position();
+    const btQuaternion r0 = w.object_orientation();
+    double drift = 0, turn = 0;
+    for (int t = 0; t < 60; ++t) {
+        w.step(a.data());
+        drift = std::max(drift, static_cast<double>((w.object_position() - p0).length()));
+        turn = std::max(turn, angle_between(w.object_orientation(), r0));
+    }
+    return {drift, turn, static_cast<double>(w.object_velocity().length()), static_cast<double>(w.object_position().z()),
+            static_cast<double>(p0.y())};
+}
+
+} // namespace
+
+TEST_CASE("physics: the cube dropped on the open hand (the reference's palm-up pose) rests still for 2 s") {
+    // Settings measured here (the header's Contact paragraph). Bullet multiplies the two shapes'
+    // frictions: per-shape 1.0 and 0.5 (contact 1.0, 0.25) hold the cube on the 5.4 deg downhill
+    // fingers (tan 5.4 deg = 0.095) where it lands at 10 and 20 iterations; per-shape 0.3 (contact
+    // 0.09) lets it slide downhill (-y) until the fingertip pads stop it.
+    for (double friction : {1.0, 0.5, 0.3}) {
+        for (int iterations : {10, 20}) {
+            auto cfg = config_of({{"friction", friction}, {"solver_iterations", iterations}});
+            const rest_result r = rest_on_open_hand(cfg);
+            std::printf("rest: friction %.2f (contact %.3f), %d iterations: settled at y %.4f, then drift %.5f m, turn %.5f rad, "
+                        "final speed %.5f m/s, z %.4f\n",
+                        friction, friction * friction, iterations, r.settled_y, r.drift, r.turn, r.speed, r.z);
+            if (friction >= 0.5) CHECK(r.settled_y > -0.205);
+            else CHECK(r.settled_y < -0.21);
+        }
+    }
+    const rest_result r = rest_on_open_hand({});
+    CHECK(r.z > 0.5);        // on the fingers, not fallen through
+    CHECK(r.drift < 1e-3);   // less than 1 mm in 2 s
+    CHECK(r.turn < 0.01);    // less than 0.6 deg
+    CHECK(r.speed < 1e-3);
+}
+
+TEST_CASE("physics: curling the three fingers under the cube turns it towards the palm") {
+    const tasks::allegro_hand_config cfg;
+    allegro_hand w(cfg, allegro_hand::make_spec(cfg));
+    open_hand_start(w);
+    std::array<double, 16> q{};
+    q[12] = allegro_hand::lower(12);
+    for (int t = 0; t < 15; ++t) w.step(action_for(q).data());
+    const btQuaternion r0 = w.object_orientation();
+    const btVector3 p0 = w.object_position();
+    // 1 s: joints 1 and 2 of index, middle and ring ramp from 0 to 0.8 rad, then hold 0.5 s
+    for (int t = 0; t < 45; ++t) {
+        const double s = std::min(1.0, (t + 1) / 30.0);
+        for (int f = 0; f < 3; ++f) {
+            q[static_cast<std::size_t>(4 * f + 1)] = 0.8 * s;
+            q[static_cast<std::size_t>(4 * f + 2)] = 0.8 * s;
+        }
+        w.step(action_for(q).data());
+    }
+    const double turned = angle_between(w.object_orientation(), r0);
+    const btVector3 p1 = w.object_position();
+    std::printf("curl: turned %.3f rad, moved (%.4f, %.4f, %.4f) m\n", turned, p1.x() - p0.x(), p1.y() - p0.y(), p1.z() - p0.z());
+    CHECK(turned > 0.35);
+}
+
+TEST_CASE("reward: compute_hand_reward on hand-computed states (distance, rotation, action penalty, success bonus, fall)") {
+    const tasks::allegro_hand_config cfg;
+    allegro_hand w(cfg, allegro_hand::make_spec(cfg));
+    std::array<double, 16> q{}, qd{};
+    std::array<float, 88> obs{};
+    std::array<float, 16> a{};
+    a.fill(0.5f); // sum a^2 = 4
+
+    // 3 cm beside the goal position, turned 0.5 rad about z from the goal
+    w.set_state(q, qd, allegro_hand::goal_position + btVector3(0.03, 0, 0), btQuaternion(btVector3(0, 0, 1), 0.5),
+                btQuaternion::getIdentity());
+    w.observe(obs.data());
+    CHECK(obs[48] == doctest::Approx(0.03));
+    CHECK(obs[61] == doctest::Approx(0.0));
+    CHECK(obs[62] == doctest::Approx(-0.2));
+    CHECK(obs[63] == doctest::Approx(0.52));
+    CHECK(obs[67] == doctest::Approx(1.0)); // goal quaternion w
+    CHECK(obs[70] == doctest::Approx(std::sin(0.25)));
+    auto t = allegro_hand::reward_terms(obs.data(), a.data(), cfg);
+    CHECK(t.goal_dist == doctest::Approx(0.03));
+    CHECK(t.rot_dist == doctest::Approx(0.5));
+    CHECK(t.total == doctest::Approx(-10 * 0.03 + 1.0 / (0.5 + 0.1) - 0.0002 * 4));
+    CHECK_FALSE(t.goal_reached);
+    CHECK_FALSE(t.fell);
+    float r = 0, s = 0;
+    CHECK_FALSE(w.evaluate(obs.data(), a.data(), r, s));
+    CHECK(r == doctest::Approx(t.total));
+    CHECK(s == 0.0f);
+
+    // goal about x by 1.0 rad, cube about x by 1.05 rad: 0.05 rad left, a success (+250)
+    w.set_state(q, qd, allegro_hand::goal_position, btQuaternion(btVector3(1, 0, 0), 1.05), btQuaternion(btVector3(1, 0, 0), 1.0));
+    w.observe(obs.data());
+    t = allegro_hand::reward_terms(obs.data(), a.data(), cfg);
+    CHECK(t.rot_dist == doctest::Approx(0.05).epsilon(1e-3));
+    CHECK(t.goal_reached);
+    CHECK(t.total == doctest::Approx(1.0 / (0.05 + 0.1) - 0.0008 + 250).epsilon(1e-4));
+
+    // the cube 0.25 m below the goal position: fallen (fall_penalty 0 adds nothing), the episode ends
+    w.set_state(q, qd, allegro_hand::goal_position - btVector3(0, 0, 0.25), btQuaternion::getIdentity(),
+                btQuaternion(btVector3(0, 1, 0), 2.0));
+    w.observe(obs.data());
+    t = allegro_hand::reward_terms(obs.data(), a.data(), cfg);
+    CHECK(t.fell);
+    CHECK(t.rot_dist == doctest::Approx(2.0).epsilon(1e-4));
+    CHECK(t.total == doctest::Approx(-2.5 + 1.0 / 2.1 - 0.0008).epsilon(1e-4));
+    CHECK(w.evaluate(obs.data(), a.data(), r, s));
+    auto penal = config_of({{"fall_penalty", -100.0}});
+    CHECK(allegro_hand::reward_terms(obs.data(), a.data(), penal).total == doctest::Approx(t.total - 100.0));
+}
+
+TEST_CASE("observation: joint positions scaled to [-1, 1], actions echoed, the rotation left to do as quat(obj) conj(quat(goal))") {
+    const tasks::allegro_hand_config cfg;
+    allegro_hand w(cfg, allegro_hand::make_spec(cfg));
+    std::array<double, 16> q{}, qd{};
+    for (int j = 0; j < 16; ++j) q[static_cast<std::size_t>(j)] = allegro_hand::lower(j) + 0.25 * (allegro_hand::upper(j) - allegro_hand::lower(j));
+    const btQuaternion obj(btVector3(0, 1, 0), 0.7), goal(btVector3(1, 0, 0), -0.4);
+    w.set_state(q, qd, allegro_hand::object_start, obj, goal);
+    std::array<float, 88> o{};
+    w.observe(o.data());
+    for (int j = 0; j < 16; ++j) CHECK(o[static_cast<std::size_t>(j)] == doctest::Approx(-0.5));
+    const btQuaternion d = obj * goal.inverse();
+    for (int k = 0; k < 4; ++k) CHECK(o[static_cast<std::size_t>(68 + k)] == doctest::Approx(d[k]));
+    CHECK(o[52] == doctest::Approx(std::sin(0.35))); // object quaternion y
+    CHECK(o[64] == doctest::Approx(std::sin(-0.2))); // goal quaternion x
+    std::array<float, 16> a{};
+    for (int j = 0; j < 16; ++j) a[static_cast<std::size_t>(j)] = -1.0f + 0.125f * static_cast<float>(j);
+    w.step(a.data());
+    w.observe(o.data());
+    for (int j = 0; j < 16; ++j) {
+        CHECK(o[static_cast<std::size_t>(72 + j)] == a[static_cast<std::size_t>(j)]);
+        // absolute targets: scale(a, lower, upper)
+        CHECK(w.drive_target(j) == doctest::Approx(allegro_hand::lower(j) + 0.5 * (a[static_cast<std::size_t>(j)] + 1.0) *
+                                                                            (allegro_hand::upper(j) - allegro_hand::lower(j))));
+        CHECK(std::abs(o[static_cast<std::size_t>(32 + j)]) <= 10 * 0.5 + 1e-4); // drive torque x 10, within the effort
+    }
+    for (float x : o) CHECK(std::abs(x) <= 5.0f);
+}
+
+TEST_CASE("goal: reached goals count, pay the bonus, and are replaced at the start of the next step") {
+    allegro_env env(tasks::allegro_hand_config{}, {.num_envs = 1, .threads = 1, .seed = 3});
+    env.reset();
+    auto& w = env.world(0);
+    open_hand_start(w); // cube level and the goal level: already reached
+    std::array<double, 16> q{};
+    q[12] = allegro_hand::lower(12);
+    const auto hold = action_for(q);
+    Eigen::MatrixXf a = Eigen::Map<const Eigen::VectorXf>(hold.data(), 16);
+    const auto& b = env.step(a);
+    CHECK(b.reward[0] > 250.0f);
+    CHECK(b.success[0] == 1.0f);
+    CHECK_FALSE(b.done[0]);
+    CHECK(w.goal_reset_pending());
+    CHECK(b.obs(67, 0) == doctest::Approx(1.0)); // the observation still shows the goal just reached
+    const btQuaternion old_goal = w.goal_orientation();
+    env.step(a);
+    CHECK_FALSE(w.goal_reset_pending());
+    CHECK(angle_between(w.goal_orientation(), old_goal) > 0.1); // a new one (fresh Rx(pi r0) Ry(pi r1))
+    CHECK(env.last().success[0] == 1.0f);                         // the count carries through the episode
+    CHECK(env.last().obs(67, 0) == doctest::Approx(w.goal_orientation().w()));
+}
+
+TEST_CASE("resets: a fall ends the episode, max_consecutive_successes ends it when > 0, the timeout at 599, a blow-up is counted") {
+    std::array<double, 16> q{}, qd{};
+    Eigen::MatrixXf zero = Eigen::MatrixXf::Zero(16, 1);
+    {
+        allegro_env env(tasks::allegro_hand_config{}, {.num_envs = 1, .threads = 1, .seed = 1});
+        env.reset();
+        env.world(0).set_state(q, qd, btVector3(0, -0.2, 0.27), btQuaternion::getIdentity(), btQuaternion::getIdentity());
+        const auto& b = env.step(zero); // 0.25 m below the goal position
+        CHECK(b.done[0]);
+        CHECK_FALSE(b.timeout[0]);
+        CHECK(b.next_obs(50, 0) < 0.28f);
+        CHECK(b.obs(50, 0) > 0.5f); // reset: back on the hand
+    }
+    {
+        allegro_env env(config_of({{"max_consecutive_successes", 1}}), {.num_envs = 1, .threads = 1, .seed = 1});
+        env.reset();
+        open_hand_start(env.world(0));
+        std::array<double, 16> h{};
+        h[12] = allegro_hand::lower(12);
+        const auto hold = action_for(h);
+        const auto& b = env.step(Eigen::Map<const Eigen::VectorXf>(hold.data(), 16));
+        CHECK(b.done[0]);
+        CHECK_FALSE(b.timeout[0]);
+        CHECK(b.success[0] == 1.0f);
+        CHECK(env.world(0).successes() == 0); // a new episode
+    }
+    {
+        // the default never ends an episode on successes; a 600-step episode times out at 599
+        allegro_env env(config_of({{"max_episode_length", 600}, {"random_object_rotation", false}}), {.num_envs = 1, .threads = 1, .seed = 1});
+        env.reset();
+        open_hand_start(env.world(0));
+        std::array<double, 16> h{};
+        h[12] = allegro_hand::lower(12);
+        const auto hold = action_for(h);
+        const Eigen::MatrixXf a = Eigen::Map<const Eigen::VectorXf>(hold.data(), 16);
+        int ended_at = -1;
+        for (int t = 1; t <= 600 && ended_at < 0; ++t)
+            if (env.step(a).done[0]) ended_at = t;
+        CHECK(ended_at == 599);
+        CHECK(env.last().timeout[0]);
+        CHECK(env.last().episode_length[0] == 599);
+    }
+    {
+        allegro_env env(tasks::allegro_hand_config{}, {.num_envs = 1, .threads = 1, .seed = 1});
+        env.reset();
+        std::array<double, 16> bad{};
+        bad[1] = allegro_hand::upper(1) + 2.0; // far past its limit: the model is broken
+        env.world(0).set_state(bad, qd, allegro_hand::object_start, btQuaternion::getIdentity(), btQuaternion::getIdentity());
+        const auto& b = env.step(zero);
+        CHECK(b.done[0]);
+        CHECK(b.blowups == 1);
+        CHECK(b.reward[0] == 0.0f);
+    }
+}
+
+TEST_CASE("reset: the cube within 1 cm of its start in a random Rx Ry orientation, joints at 0.2 U(lower, upper) clamped, at rest") {
+    const tasks::allegro_hand_config cfg;
+    allegro_hand w(cfg, allegro_hand::make_spec(cfg));
+    rng g(11);
+    double turned = 0;
+    for (int e = 0; e < 20; ++e) {
+        w.reset(g);
+        const btVector3 d = w.object_position() - allegro_hand::object_start;
+        CHECK(std::abs(d.x()) <= 0.01 + 1e-9);
+        CHECK(std::abs(d.y()) <= 0.01 + 1e-9);
+        CHECK(std::abs(d.z()) <= 0.01 + 1e-9);
+        CHECK(w.object_velocity().length() == 0.0);
+        turned = std::max(turned, angle_between(w.object_orientation(), btQuaternion::getIdentity()));
+        for (int j = 0; j < 16; ++j) {
+            const double qj = w.joint_position(j), lo = allegro_hand::lower(j), hi = allegro_hand::upper(j);
+            CHECK(qj >= lo);
+            CHECK(qj <= hi);
+            CHECK(qj <= std::max(0.2 * hi, lo) + 1e-9);
+            CHECK(qj >= std::max(0.2 * lo, lo) - 1e-9);
+        }
+        CHECK(w.successes() == 0);
+    }
+    CHECK(turned > 1.0);
+}
+
+TEST_CASE("metric: consecutive_successes is IsaacGym's running average (factor 0.1) over finished episodes, carried otherwise") {
+    const task_spec spec = allegro_hand::make_spec({});
+    step_batch b;
+    b.resize(88, 4);
+    success_signal sig;
+    CHECK(sig.step(spec, b) == 0.0); // no episode ended
+    CHECK(std::isnan(step_success(spec, b)));
+    b.done = {1, 1, 0, 0};
+    b.success << 2, 0, 7, 7;
+    CHECK(sig.step(spec, b) == doctest::Approx(0.1 * 1.0)); // 0.1 (2 + 0) / 2 + 0.9 x 0
+    CHECK(step_success(spec, b) == doctest::Approx(1.0));
+    b.done = {0, 0, 0, 0};
+    CHECK(sig.step(spec, b) == doctest::Approx(0.1));
+    b.done = {0, 0, 1, 0};
+    b.success << 0, 0, 5, 7;
+    CHECK(sig.step(spec, b) == doctest::Approx(0.1 * 5 + 0.9 * 0.1));
+}
+
+TEST_CASE("determinism: the same seed gives the same trajectory at 2 threads, another seed another one") {
+    auto run = [](std::uint64_t seed) {
+        allegro_env env(tasks::allegro_hand_config{}, {.num_envs = 4, .threads = 2, .seed = seed});
+        env.reset();
+        rng g(5);
+        Eigen::MatrixXf a(16, 4);
+        Eigen::MatrixXf trace(88, 4 * 40);
+        for (int t = 0; t < 40; ++t) {
+            for (int i = 0; i < a.size(); ++i) a.data()[i] = uniform(g, -1, 1);
+            trace.middleCols(4 * t, 4) = env.step(a).next_obs;
+        }
+        return trace;
+    };
+    const Eigen::MatrixXf x = run(7), y = run(7), z = run(8);
+    CHECK((x.array() == y.array()).all());
+    CHECK_FALSE((x.array() == z.array()).all());
+    CHECK(x.allFinite());
+}
