@@ -53,3 +53,8 @@ endforeach()
 add_executable(bench_franka_cabinet franka_cabinet_bench.cpp)
 target_link_libraries(bench_franka_cabinet PRIVATE elemental::physics benchmark::benchmark)
 elemental_own_target(bench_franka_cabinet)
+
+# AllegroHand: Bullet steps/s at the task's 20 and at 10 solver iterations (no MuJoCo peer yet).
+add_executable(bench_allegro_hand allegro_hand_bench.cpp)
+target_link_libraries(bench_allegro_hand PRIVATE elemental::physics benchmark::benchmark)
+elemental_own_target(bench_allegro_hand)
