@@ -2,7 +2,9 @@
 // against a hand computation, goal resampling, every reset condition (fall, max consecutive
 // successes, timeout, blow-up), the consecutive-successes metric, determinism, and two physics
 // sanity checks: the cube rests still on the open hand, and a scripted finger motion turns it.
+#include <elemental/rl/ppo.hpp>
 #include <elemental/sim/vec_env.hpp>
+#include <elemental/util/config.hpp>
 #include <tasks/allegro_hand/allegro_hand.hpp>
 
 #include <doctest/doctest.h>
@@ -91,6 +93,17 @@ TEST_CASE("config: reference defaults, and a bad value throws with its name") {
     CHECK(config_of({{"friction", 0.5}}).friction == 0.5);
     CHECK_THROWS_WITH_AS(config_of({{"fall_distance", -1.0}}), doctest::Contains("task.fall_distance"), config_error);
     CHECK_THROWS_AS(config_of({{"no_such_key", 1}}), config_error);
+}
+
+TEST_CASE("config.json: AllegroHandPPO.yaml's settings (widths halved, 4 minibatches of horizon 8 x 256 worlds) parse") {
+    const json j = read_json_file(std::string(ELEMENTAL_SOURCE_DIR) + "/tasks/allegro_hand/config.json");
+    CHECK_NOTHROW(tasks::allegro_hand_config::from_json(j.at("task")));
+    const ppo_config p = ppo_config::from_json(j.at("ppo"));
+    CHECK(p.horizon == 8);
+    CHECK(p.mini_epochs == 5);
+    CHECK(p.kl_threshold == doctest::Approx(0.016));
+    CHECK(p.learning_rate == doctest::Approx(5e-4));
+    CHECK(j.at("train").at("num_envs").get<int>() * p.horizon == 4 * p.minibatch_size);
 }
 
 TEST_CASE("model: the palm, the fingers and the thumb where robots.md 7.3 puts them; 16 links, masses of the URDF") {
