@@ -352,6 +352,7 @@ public:
         set_goal(goal_rot);
         hand_->clearForcesAndTorques();
         sync_transforms();
+        place_plates(0, btTransform(object_rot, object_pos));
         // A new episode must not inherit contact points or warm-start impulses from the last one.
         auto* disp = world_.dynamics().getDispatcher();
         for (int m = 0; m < disp->getNumManifolds(); ++m) disp->getManifoldByIndexInternal(m)->clearManifold();
@@ -372,6 +373,7 @@ public:
     void set_goal(const btQuaternion& rot) {
         goal_rot_ = rot;
         goal_marker_->setWorldTransform(btTransform(rot, goal_display));
+        place_plates(1, btTransform(rot, goal_display));
     }
 
     void step(const float* action) {
@@ -399,6 +401,7 @@ public:
             world_.step(h);
         }
         for (int j = 0; j < num_dofs; ++j) dof_force_[static_cast<std::size_t>(j)] = drives_[static_cast<std::size_t>(j)]->getAppliedImpulse(0) / h;
+        place_plates(0, btTransform(object_orientation(), cube_->getBasePos()));
         const btVector3& p = cube_->getBasePos();
         blown_up_ = !(std::isfinite(p.x()) && std::isfinite(p.y()) && std::isfinite(p.z())) || cube_->getBaseVel().length() > 50.0;
         for (int j = 0; j < num_dofs && !blown_up_; ++j) {
@@ -490,9 +493,8 @@ public:
     }
 
     /// Four keyframes of the last finished episode (the current one if none): the start, the
-    /// first two goals reached (the step before the first one's half-way time when only one is
-    /// reached), and the last step; evenly spaced when no goal is reached, with the closest
-    /// approach to the goal as the third. Fractions of the episode's steps.
+    /// first two goals reached (half-way to the first and the first when only one is reached),
+    /// and the last step; evenly spaced when no goal is reached. Fractions of the episode's steps.
     [[nodiscard]] std::vector<double> keyframe_fractions() const {
         const auto& tr = last_trace_.empty() ? trace_ : last_trace_;
         const int n = static_cast<int>(tr.size());
@@ -508,12 +510,6 @@ public:
         } else if (reached.size() == 1) {
             b = reached[0];
             a = b / 2;
-        } else {
-            int best = 1;
-            for (int t = 1; t < n; ++t)
-                if (tr[static_cast<std::size_t>(t)].rot_dist < tr[static_cast<std::size_t>(best)].rot_dist) best = t;
-            b = best;
-            a = b / 2;
         }
         b = std::clamp(b, 2, last - 1);
         a = std::clamp(a, 1, b - 1);
@@ -522,7 +518,7 @@ public:
         return {0.0, frac(a), frac(b), 1.0};
     }
     [[nodiscard]] render::camera_hint camera_hint() const {
-        return {.azimuth_deg = -30, .elevation_deg = 35, .fov_y_deg = 30, .margin = 0.04,
+        return {.azimuth_deg = 150, .elevation_deg = 45, .fov_y_deg = 30, .margin = 0.04,
                 .target = Eigen::Vector3d(-0.08, -0.17, 0.55), .distance = 0.75, .ground_z = 0.0};
     }
 
@@ -584,6 +580,17 @@ private:
         int successes;
     };
     static constexpr int hand_group = 1, object_group = 2, goal_group = 4, ground_group = 8;
+
+    /// Six coloured plates on the faces of the cube (c = 0) or of the goal cube (c = 1), as the
+    /// reference's cube_multicolor: drawn only (no body, in nobody's collision mask), moved with it.
+    void place_plates(int c, const btTransform& at) {
+        const double h = 0.5 * cfg_.object_size + 0.0005;
+        for (int f = 0; f < 6; ++f) {
+            btVector3 n(0, 0, 0);
+            n[f / 2] = f % 2 ? -h : h;
+            plates_[static_cast<std::size_t>(6 * c + f)]->setWorldTransform(at * btTransform(btQuaternion::getIdentity(), n));
+        }
+    }
 
     btQuaternion random_goal() {
         const float r0 = uniform(goal_rng_, -1.0f, 1.0f), r1 = uniform(goal_rng_, -1.0f, 1.0f);
@@ -708,8 +715,24 @@ private:
         material(world_.add_collider(cube_, -1, cube_shape, object_group, hand_group | ground_group), btVector3(0.2, 0.45, 0.9));
         // --- the goal cube: drawn, never touched (its group is in nobody's mask, its mask is empty)
         auto* goal_shape = world_.own(std::make_unique<btBoxShape>(btVector3(s / 2, s / 2, s / 2)));
+        goal_shape->setMargin(0.001);
         goal_marker_ = world_.add_static(goal_shape, btTransform(btQuaternion::getIdentity(), goal_display), goal_group, 0);
         goal_marker_->setCustomDebugColor(btVector3(0.35, 0.8, 0.35));
+        // face plates: +x red, -x purple, +y yellow, -y white, +z pink, -z black, on both cubes
+        const btVector3 face_colors[6] = {{0.85, 0.15, 0.1}, {0.45, 0.15, 0.6}, {0.95, 0.85, 0.1},
+                                          {0.97, 0.97, 0.97}, {0.95, 0.5, 0.7}, {0.08, 0.08, 0.08}};
+        const double plate = 0.6 * s, thin = 0.001;
+        for (int f = 0; f < 6; ++f) {
+            btVector3 half(plate / 2, plate / 2, plate / 2);
+            half[f / 2] = thin / 2;
+            auto* shape = world_.own(std::make_unique<btBoxShape>(half));
+            shape->setMargin(0.0002);
+            for (int c = 0; c < 2; ++c) {
+                btRigidBody* b = world_.add_static(shape, btTransform::getIdentity(), goal_group, 0);
+                b->setCustomDebugColor(face_colors[f]);
+                plates_[static_cast<std::size_t>(6 * c + f)] = b;
+            }
+        }
         // --- the ground (add_ground), for the falling cube
         auto* ground = world_.own(std::make_unique<btStaticPlaneShape>(btVector3(0, 0, 1), 0.0));
         btRigidBody* gr = world_.add_static(ground, btTransform::getIdentity(), ground_group, object_group);
@@ -730,6 +753,7 @@ private:
     btMultiBody* hand_ = nullptr;
     btMultiBody* cube_ = nullptr;
     btRigidBody* goal_marker_ = nullptr;
+    std::array<btRigidBody*, 12> plates_{}; ///< drawn face plates: 0-5 the cube's, 6-11 the goal's
     std::array<implicit_pd_drive*, num_dofs> drives_{};
     std::array<speculative_joint_limit*, num_dofs> limits_{};
     std::array<btMatrix3x3, num_dofs> principal_{}; ///< U per link: v_URDF = U v_Bullet
