@@ -2,6 +2,7 @@
 // against a hand computation, goal resampling, every reset condition (fall, max consecutive
 // successes, timeout, blow-up), the consecutive-successes metric, determinism, and two physics
 // sanity checks: the cube rests still on the open hand, and a scripted finger motion turns it.
+#include <elemental/eval/rollout.hpp>
 #include <elemental/rl/ppo.hpp>
 #include <elemental/sim/vec_env.hpp>
 #include <elemental/util/config.hpp>
@@ -437,4 +438,27 @@ TEST_CASE("determinism: the same seed gives the same trajectory at 2 threads, an
     CHECK((x.array() == y.array()).all());
     CHECK_FALSE((x.array() == z.array()).all());
     CHECK(x.allFinite());
+}
+
+TEST_CASE("calibration: a uniform-random policy reaches no goal (paper's Random row: 0.00) and drops the cube within tens of steps") {
+    allegro_env env(tasks::allegro_hand_config{}, {.num_envs = 16, .threads = 1, .seed = 42});
+    rng g(9);
+    int episodes = 0;
+    std::int64_t steps = 0;
+    const double success = window_success(
+        env,
+        [&](const Eigen::MatrixXf&, Eigen::MatrixXf& a) {
+            a.resize(16, 16);
+            for (int i = 0; i < a.size(); ++i) a.data()[i] = uniform(g, -1, 1);
+            for (auto d : env.last().done) episodes += d;
+            ++steps;
+        },
+        240);
+    const double mean_length = 16.0 * static_cast<double>(steps) / std::max(episodes, 1);
+    std::printf("random policy, 16 worlds x 240 steps: consecutive successes %.4f over the final 100 steps, %d episodes "
+                "(mean length about %.1f steps), %lld blow-ups\n",
+                success, episodes, mean_length, static_cast<long long>(env.last().blowups));
+    CHECK(success < 0.05);
+    CHECK(episodes > 16);
+    CHECK(env.last().blowups == 0);
 }
