@@ -4,6 +4,7 @@
 /// Adding a task: its folder under tasks/, its include here, its type in the list.
 #include <elemental/sim/task_list.hpp>
 
+#include <tasks/allegro_hand/allegro_hand.hpp>
 #include <tasks/ant/ant.hpp>
 #include <tasks/anymal/anymal.hpp>
 #include <tasks/ballbalance/ballbalance.hpp>
@@ -14,6 +15,6 @@
 
 namespace elemental::tasks {
 
-using all = task_list<cartpole, ant, ballbalance, quadcopter, anymal, franka_cabinet, humanoid>;
+using all = task_list<cartpole, ant, ballbalance, quadcopter, anymal, franka_cabinet, humanoid, allegro_hand>;
 
 } // namespace elemental::tasks

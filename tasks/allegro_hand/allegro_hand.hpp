@@ -4,8 +4,9 @@
 /// `assets/urdf/kuka_allegro_description/allegro_touch_sensor.urdf` (reference/isaacgym_tasks.md,
 /// reference/robots.md section 7): a fixed, palm-up Allegro right hand turns a 6.5 cm cube lying
 /// on its fingers to a random target orientation; a new target is drawn each time it is reached.
-/// A manipulation task: its visual demonstration is four keyframes, with the goal shown as a
-/// second, untouchable cube beside the hand (as IsaacGym draws it).
+/// A manipulation task: its visual demonstration is four keyframes (`keyframe_fractions`: the
+/// start, the first goals reached, the end), with the goal shown as a second, untouchable cube
+/// beside the hand (as IsaacGym draws it); both cubes carry coloured face plates.
 ///
 /// The scene (world frame z up, robots.md 7.3):
 /// - The hand: mount at (0, 0, 0.5) turned Ry(pi) Rx(0.47 pi) Rz(pi/4), so the palm (merged with
@@ -51,6 +52,8 @@
 ///   effort 0.5 N m. The DOF friction 0.01 N m, the velocity limit 6.283 rad/s and the asset's
 ///   angular_damping 0.01 are not modelled (Bullet has no per-joint friction or velocity cap;
 ///   0.01 N m is 2% of the effort). Joint limits: speculative limit rows (`speculative_joint_limit`).
+///   The links' explicit gyroscopic term is off, as in tasks/ant and tasks/humanoid (explicit
+///   integration of w x Iw gains energy on fast-spun light links; these weigh 12-60 g).
 /// - Joint forces (obs[32:48]): IsaacGym's dof_force_tensor reports the drive's force; here the
 ///   drive row's impulse of the last physics step / step (the drive torque, |.| <= 0.5 N m).
 /// - Collision geometry: PhysX gives each link one convex hull of its mesh; here each link is the
@@ -59,13 +62,23 @@
 ///   rounded hulls, so the cube touches the fingers a little earlier and rolls on flat faces.
 ///   No self-collision inside the hand (the hand's own filters are not in the repository; the boxes
 ///   of neighbouring links overlap at the joints by construction). The cube is a box, exact.
-/// - Contact: friction `friction` (1.0, the PhysX default material's; Bullet multiplies the two
-///   shapes' values: 1.0), restitution 0, collision margins 1 mm (PhysX: contact offset 2 mm, rest
-///   offset 0). Solver: `solver_iterations` 20 Gauss-Seidel iterations per 1/120 s physics step,
-///   two friction directions, warm starting. Measured in tests/allegro_hand_test.cpp: the cube
-///   dropped on the open hand settles and then moves less than 1 mm and 0.01 rad in 2 s
-///   (friction 1.0 and 0.5 both hold it on the 5.4 deg slope; the reference's 1.0 is kept), and a
-///   scripted finger motion turns it by more than 20 deg.
+/// - Contact: friction `friction` 1.0 on every shape (the task sets none; 1.0 is IsaacGym's
+///   default shape friction [I]; Bullet multiplies the two shapes' values: 1.0 per contact),
+///   restitution 0, collision margins 1 mm (PhysX: contact offset 2 mm, rest offset 0). Solver:
+///   `solver_iterations` 20 Gauss-Seidel iterations per 1/120 s physics step (PhysX TGS: 8
+///   position, 0 velocity iterations), two friction directions, articulated warm starting, no
+///   split impulse. Measured in tests/allegro_hand_test.cpp ("rests still"): the cube dropped from
+///   the reference's start pose on the open hand (the reference's palm-up orientation, all joints 0,
+///   thumb_joint_0 at its lower limit) settles 4 mm downhill within 0.5 s and then moves 0.08 mm and
+///   turns 0.0015 rad in 2 s at 20 iterations (10 iterations: 0.07 mm, 0.0040 rad); per-shape
+///   friction 0.5 (0.25 per contact) holds it as well, 0.3 (0.09 per contact, below tan 5.4 deg =
+///   0.095) lets it slide 3 cm down the fingers onto the tip pads. 20 iterations cost 16% of the
+///   step rate against 10 (benchmarks/allegro_hand_bench.cpp); they are kept for the drives, which
+///   couple along each finger's chain. Curling joints 1 and 2 of the three fingers under the cube
+///   to 0.8 rad in 1 s turns it 1.9 rad towards the palm ("curling the three fingers").
+/// - The goal cube and the six coloured plates on the faces of both cubes (as cube_multicolor's
+///   coloured faces, so the keyframes show orientations) are drawn only: static objects in no
+///   collision mask, moved to the cube after each step and to the goal when it changes.
 /// - Block mass: 0.10985 kg (the URDF's density 400, which IsaacGym's loader reads); 0.2746 kg if
 ///   it used its default 1000 kg/m^3 (robots.md 9 leaves it open); `object_density` sets it.
 /// - Hand reset: IsaacGym samples each joint at 0.2 U(lower, upper) and lets its limit constraint
@@ -279,7 +292,7 @@ public:
         s.substeps = c.substeps;
         const std::string joints =
             "order index 0-3, middle 4-7, ring 8-11, thumb 12-15 (joint 0 of a finger spreads it sideways, joints 1-3 "
-            "curl it towards the palm side; thumb 0 rotates the thumb under the palm, 1-3 curl it)";
+            "curl it towards the palm side; thumb 0 swings the thumb about the palm's long axis towards the fingers, 1-3 bend it)";
         const std::string clip = "; clipped to +-" + spec_number(c.obs_clip);
         s.layout = {
             {"dof_positions", 0, 16, "joint angles scaled to [-1, 1] between their limits, " + joints},
