@@ -2,6 +2,7 @@
 // against a hand computation, goal resampling, every reset condition (fall, max consecutive
 // successes, timeout, blow-up), the consecutive-successes metric, determinism, and two physics
 // sanity checks: the cube rests still on the open hand, and a scripted finger motion turns it.
+#include <elemental/demo/dataset.hpp>
 #include <elemental/eval/rollout.hpp>
 #include <elemental/rl/ppo.hpp>
 #include <elemental/sim/vec_env.hpp>
@@ -107,7 +108,7 @@ TEST_CASE("config.json: AllegroHandPPO.yaml's settings (widths halved, 4 minibat
     CHECK(j.at("train").at("num_envs").get<int>() * p.horizon == 4 * p.minibatch_size);
 }
 
-TEST_CASE("model: the palm, the fingers and the thumb where robots.md 7.3 puts them; 16 links, masses of the URDF") {
+TEST_CASE("model: the palm, the fingers and the thumb where robots.md 7.3 puts them, 16 links, masses of the URDF") {
     tasks::allegro_hand_config cfg;
     allegro_hand w(cfg, allegro_hand::make_spec(cfg));
     std::array<double, 16> q{}, qd{};
@@ -419,6 +420,17 @@ TEST_CASE("metric: consecutive_successes is IsaacGym's running average (factor 0
     b.done = {0, 0, 1, 0};
     b.success << 0, 0, 5, 7;
     CHECK(sig.step(spec, b) == doctest::Approx(0.1 * 5 + 0.9 * 0.1));
+}
+
+TEST_CASE("metric: a demonstration's success is its goal count at the last step") {
+    demo_set d;
+    d.success = success_kind::consecutive_successes;
+    demo_trajectory t;
+    t.obs.setZero(88, 4);
+    t.success.resize(4);
+    t.success << 0, 1, 1, 2;
+    d.trajectories.push_back(t);
+    CHECK(d.success_of(0) == 2.0);
 }
 
 TEST_CASE("determinism: the same seed gives the same trajectory at 2 threads, another seed another one") {
