@@ -54,7 +54,13 @@ add_executable(bench_franka_cabinet franka_cabinet_bench.cpp)
 target_link_libraries(bench_franka_cabinet PRIVATE elemental::physics benchmark::benchmark)
 elemental_own_target(bench_franka_cabinet)
 
-# AllegroHand: Bullet steps/s at the task's 20 and at 10 solver iterations (no MuJoCo peer yet).
+# AllegroHand: Bullet steps/s at the task's 20 and at 10 solver iterations, beside MuJoCo on an MJCF
+# generated from the task's numbers.
 add_executable(bench_allegro_hand allegro_hand_bench.cpp)
 target_link_libraries(bench_allegro_hand PRIVATE elemental::physics benchmark::benchmark)
+if(ELEMENTAL_MUJOCO_LIB AND ELEMENTAL_MUJOCO_INCLUDE)
+  target_include_directories(bench_allegro_hand PRIVATE ${ELEMENTAL_MUJOCO_INCLUDE})
+  target_link_libraries(bench_allegro_hand PRIVATE ${ELEMENTAL_MUJOCO_LIB})
+  target_compile_definitions(bench_allegro_hand PRIVATE ELEMENTAL_HAVE_MUJOCO=1)
+endif()
 elemental_own_target(bench_allegro_hand)
