@@ -474,3 +474,24 @@ TEST_CASE("calibration: a uniform-random policy reaches no goal (paper's Random 
     CHECK(episodes > 16);
     CHECK(env.last().blowups == 0);
 }
+
+TEST_CASE("physics: a joint driven across its range stops at its limit and moves no faster than the URDF's 6.283 rad/s") {
+    const tasks::allegro_hand_config cfg;
+    allegro_hand w(cfg, allegro_hand::make_spec(cfg));
+    std::array<double, 16> q{}, qd{};
+    q[12] = allegro_hand::lower(12);
+    q[5] = allegro_hand::lower(5); // middle_joint_1 at its lower limit, the cube away (on the floor)
+    w.set_state(q, qd, btVector3(0.3, 0.3, 0.04), btQuaternion::getIdentity(), btQuaternion::getIdentity());
+    std::array<float, 16> a = action_for(q);
+    a[5] = 1.0f; // target: the upper limit
+    double fastest = 0;
+    for (int t = 0; t < 30; ++t) {
+        w.step(a.data());
+        fastest = std::max(fastest, std::abs(w.hand().getJointVel(5)));
+    }
+    std::printf("middle_joint_1 from lower to upper limit: fastest %.3f rad/s, final %.4f rad (upper %.4f)\n", fastest,
+                w.joint_position(5), allegro_hand::upper(5));
+    CHECK(fastest <= 6.283 + 1e-6);
+    CHECK(fastest > 3.0);
+    CHECK(w.joint_position(5) == doctest::Approx(allegro_hand::upper(5)).epsilon(0.01));
+}

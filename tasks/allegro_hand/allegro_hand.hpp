@@ -49,9 +49,13 @@
 ///   the proximal finger joints are a little slower than the reference's.
 /// - Drives: PhysX position drives are implicit; here each is one soft row in Bullet's multibody
 ///   solver (sim/bullet_world.hpp's `implicit_pd_drive`, the same backward-Euler PD) capped at the
-///   effort 0.5 N m. The DOF friction 0.01 N m, the velocity limit 6.283 rad/s and the asset's
-///   angular_damping 0.01 are not modelled (Bullet has no per-joint friction or velocity cap;
-///   0.01 N m is 2% of the effort). Joint limits: speculative limit rows (`speculative_joint_limit`).
+///   effort 0.5 N m (like PhysX's drive, the cap bounds spring and damper together). The URDF's
+///   velocity limit 6.283 rad/s is Bullet's per-multibody coordinate-velocity clamp, applied after
+///   each physics step's unconstrained update (contact and drive impulses within the step may pass
+///   it; PhysX clamps in its solver). Without it random targets spin the fingers at a mean 6.4
+///   rad/s (MuJoCo's peer in benchmarks/, whose damper is not capped: 3.7). The DOF friction
+///   0.01 N m and the asset's angular_damping 0.01 are not modelled (Bullet has no per-joint
+///   friction; 0.01 N m is 2% of the effort). Joint limits: speculative limit rows (`speculative_joint_limit`).
 ///   The links' explicit gyroscopic term is off, as in tasks/ant and tasks/humanoid (explicit
 ///   integration of w x Iw gains energy on fast-spun light links; these weigh 12-60 g).
 /// - Joint forces (obs[32:48]): IsaacGym's dof_force_tensor reports the drive's force; here the
@@ -139,6 +143,7 @@ struct allegro_hand_config {
     bool random_object_rotation = true;     ///< the reference's Rx(pi r0) Ry(pi r1) start orientation
     // drives (DOF properties set by the task)
     double stiffness = 3.0, damping = 0.1, effort = 0.5, armature = 0.001;
+    double max_joint_velocity = 6.283; ///< rad/s, the URDF's velocity limit (all 16 joints)
     // object and contact
     double object_size = 0.065;
     double object_density = 400.0;
@@ -174,6 +179,7 @@ struct allegro_hand_config {
         c.damping = r.number("damping", c.damping, 0.0, 1e3);
         c.effort = r.number("effort", c.effort, 0.0, 1e3);
         c.armature = r.number("armature", c.armature, 0.0, 1.0);
+        c.max_joint_velocity = r.number("max_joint_velocity", c.max_joint_velocity, 0.1, 1e3);
         c.object_size = r.number("object_size", c.object_size, 0.01, 0.2);
         c.object_density = r.number("object_density", c.object_density, 1.0, 1e5);
         c.friction = r.number("friction", c.friction, 0.0, 10.0);
@@ -679,7 +685,7 @@ private:
         hand_->finalizeMultiDof();
         hand_->setLinearDamping(0);
         hand_->setAngularDamping(0);
-        hand_->setMaxCoordinateVelocity(1e3);
+        hand_->setMaxCoordinateVelocity(cfg_.max_joint_velocity); // clamps every joint speed after each step's update
         hand_->setCanSleep(false);
         hand_->setHasSelfCollision(false);
         hand_->setUseGyroTerm(false);
