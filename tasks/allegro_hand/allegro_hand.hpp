@@ -76,9 +76,11 @@
 ///   thumb_joint_0 at its lower limit) settles 4 mm downhill within 0.5 s and then moves 0.08 mm and
 ///   turns 0.0015 rad in 2 s at 20 iterations (10 iterations: 0.07 mm, 0.0040 rad); per-shape
 ///   friction 0.5 (0.25 per contact) holds it as well, 0.3 (0.09 per contact, below tan 5.4 deg =
-///   0.095) lets it slide 3 cm down the fingers onto the tip pads. 20 iterations cost 16% of the
-///   step rate against 10 (benchmarks/allegro_hand_bench.cpp); they are kept for the drives, which
-///   couple along each finger's chain. Curling joints 1 and 2 of the three fingers under the cube
+///   0.095) lets it slide 3 cm down the fingers onto the tip pads. 20 iterations cost 19% of the
+///   step rate against 10 (1.11k vs 1.36k control steps/s, benchmarks/allegro_hand_bench.cpp); they
+///   are kept for the drives, which couple along each finger's chain. MuJoCo's peer model (the
+///   bench's generated MJCF, its soft contacts) puts the resting cube within 1.1 mm of ours
+///   (y -0.2054, z 0.5303 against -0.2044, 0.5307). Curling joints 1 and 2 of the three fingers under the cube
 ///   to 0.8 rad in 1 s turns it 1.9 rad towards the palm ("curling the three fingers").
 /// - The goal cube and the six coloured plates on the faces of both cubes (as cube_multicolor's
 ///   coloured faces, so the keyframes show orientations) are drawn only: static objects in no
