@@ -5,8 +5,8 @@
 // 4 physics steps of 1/120 s per 1/30 s control step at the task's solver iterations over the 16
 // implicit drives, the speculative joint limits and the cube's contacts with the finger boxes; the
 // 88-dim full_state observation, the ground-truth reward, goal resampling and resets), 64 worlds
-// at 1 and 2 threads, actions uniform in [-1, 1] (random targets fling the cube off the hand
-// within tens of steps, so resets are frequent and included). `allegro_hand_steps_10_iterations`:
+// at 1 and 2 threads, 16 sets of actions uniform in [-1, 1] applied in turn (random targets drop
+// the cube off the hand every ~55 steps, so resets are frequent and included). `allegro_hand_steps_10_iterations`:
 // the same at 10 solver iterations instead of 20, to show what the iterations cost.
 // `mujoco_allegro_hand_steps` (built when libmujoco-dev is installed): MuJoCo 2.2.2 on the same
 // model, its MJCF generated here from the task's own numbers (tasks/allegro_hand's allegro_model:
@@ -17,7 +17,10 @@
 // hand links by an applied force, the default Newton solver at 20 iterations), stepped 4 x
 // 1/120 s per control step with the same targets scale(a, lower, upper) and the same reset rule
 // (the cube 0.24 m from the goal position, or 600 steps) and reset ranges; physics only (no
-// observation or reward), so the comparison is conservative for Bullet.
+// observation or reward), so the comparison is conservative for Bullet. MuJoCo differs where its
+// model must: `balanceinertia` (the URDF's link_1 tensor violates the triangle inequality), its
+// joint damper acts outside the actuator's force cap, its contacts are soft, and it has no joint
+// velocity limit; its cube stays on the hand longer under random targets (resets_per_step).
 // items_per_second = control steps per wall second; per_cpu_s = control steps per CPU second of
 // the process (the figure to read when the machine is shared); resets_per_step = episodes ended
 // per control step and world. The README's figures were taken on the project's 2-core VM while
