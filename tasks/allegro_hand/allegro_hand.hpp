@@ -45,8 +45,10 @@
 ///   frame (every COM is at its link origin, so only the axes turn); joint axes, offsets and
 ///   collision boxes are expressed in it, so nothing of the tensor is dropped. The armature enters
 ///   as link inertia about the joint axis: exact on that joint's own diagonal term, but it also adds
-///   to the inertia the joints above it see (PhysX adds it to the joint-space diagonal only), so
-///   the proximal finger joints are a little slower than the reference's.
+///   to the inertia the joints above it see (PhysX adds it to the joint-space diagonal only): a
+///   finger's joints 1-3 have parallel axes, so joint 1 carries 0.003 kg m^2 of armature and joint
+///   2 0.002 instead of 0.001 each, and those joints accelerate more slowly than the reference's
+///   under the same capped drive (joint 0, whose axis is across theirs, is not affected).
 /// - Drives: PhysX position drives are implicit; here each is one soft row in Bullet's multibody
 ///   solver (sim/bullet_world.hpp's `implicit_pd_drive`, the same backward-Euler PD) capped at the
 ///   effort 0.5 N m (like PhysX's drive, the cap bounds spring and damper together). The URDF's
