@@ -52,7 +52,6 @@ struct train_options {
 /// eval`'s default seed, so that the episodes reported by eval did not pick the checkpoint.
 inline std::uint64_t keep_best_seed(std::uint64_t seed) { return derive_seed(seed, 0x4245535445564Cull); } // "BESTEVL"
 
-
 /// 1234567 -> "1.23M", 98304 -> "98.3k".
 inline std::string human_count(double x) {
     char buf[32];
