@@ -1,4 +1,6 @@
 // The `elemental` command: one subcommand per file under cli/, each registering itself here.
+// The tasks' code is not here: it is in the units of cli_tasks.cpp, linked beside this one
+// (examples/CMakeLists.txt), which add the tasks to the registry (cli/registry.hpp).
 #include "cli/common.hpp"
 #include "cli/tasks.hpp"
 #include "cli/train.hpp"

@@ -8,13 +8,9 @@ endif()
 # The `elemental` command built with the test build's task list (tests/tasks/all.hpp:
 # tests/tasks/pendulum, added as README's "Add your own task" says).
 if(TARGET elemental_cli)
-  find_package(CLI11 REQUIRED)
-  add_executable(elemental_test_tasks ${CMAKE_SOURCE_DIR}/examples/elemental.cpp)
-  target_link_libraries(elemental_test_tasks PRIVATE elemental::elemental elemental::physics elemental::render
-                        elemental::vlm CLI11::CLI11)
-  target_compile_definitions(elemental_test_tasks PRIVATE "ELEMENTAL_TASK_LIST_HEADER=<tests/tasks/all.hpp>"
-                             "ELEMENTAL_TASK_LIST=elemental::tasks_with_tests::all")
-  elemental_own_target(elemental_test_tasks)
+  # The command's main unit is the same object as elemental_cli's; only the tasks' unit differs.
+  elemental_cli_executable(elemental_test_tasks 1 "ELEMENTAL_TASK_LIST_HEADER=<tests/tasks/all.hpp>"
+                           "ELEMENTAL_TASK_LIST=elemental::tasks_with_tests::all")
 endif()
 
 # One doctest main (compiled once), one test program per tests/<unit>_test.cpp: a new unit needs

@@ -3,12 +3,14 @@
 // one clear line and a non-zero exit.
 #include <elemental/util/atomic_file.hpp>
 #include <elemental/util/config.hpp>
+#include <tasks/all.hpp>
 
 #include <doctest/doctest.h>
 
 #include <chrono>
 #include <fcntl.h>
 #include <csignal>
+#include <sstream>
 #include <filesystem>
 #include <string>
 #include <sys/wait.h>
@@ -115,5 +117,25 @@ TEST_CASE("bad input: one clear line naming the value, non-zero exit") {
     one({"run", "--task", "cartpole", "--variant", "low_gravity", "--out", (dir / "r4").string()},
         "[elemental.config.unknown_key] task.variant");
     one({"report", (dir / "nothing").string()}, "is not a directory");
+    fs::remove_all(dir);
+}
+
+TEST_CASE("elemental tasks: every task of tasks/all.hpp once, in the list's order, from the command's task units") {
+    // The command's tasks are compiled in several units (examples/cli_tasks.cpp, every k-th task
+    // in each) that register themselves before main(): the registry must still hold each task once
+    // and list them in tasks/all.hpp's order, and an unknown task's error must name them so.
+    const auto dir = scratch("tasks");
+    REQUIRE(wait_exit(spawn({cli, "tasks"}, dir / "out.log")) == 0);
+    std::istringstream in(elemental::read_file(dir / "out.log"));
+    std::vector<std::string> listed;
+    for (std::string line; std::getline(in, line);)
+        if (!line.empty() && line[0] != ' ') listed.push_back(line.substr(0, line.find(' ')));
+    const std::vector<std::string> expected = elemental::tasks::all::names();
+    CHECK(listed == expected);
+    std::string known;
+    for (const auto& n : expected) known += (known.empty() ? "" : ", ") + n;
+    CHECK(wait_exit(spawn({cli, "eval", "--task", "no_such_task", "-p", "random"}, dir / "err.log")) == 2);
+    CHECK(elemental::read_file(dir / "err.log") ==
+          "elemental: [elemental.config.unknown_task] unknown task \"no_such_task\" (known: " + known + ")\n");
     fs::remove_all(dir);
 }

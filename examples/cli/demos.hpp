@@ -62,15 +62,61 @@ inline policy_fn policy_from_argument(const std::string& arg, const task_spec& s
 #endif
 }
 
+struct demos_options {
+    std::string task, out, config, policy;
+    std::string actions = "mean";
+    int num = 5, pictured = 0, width = 512, height = 512, frames = 8, supersample = 2;
+    std::uint64_t seed = 1;
+    bool no_random = false;
+};
+
+/// `elemental demos` for task W.
+template <class W>
+void demos_for(const demos_options& o) {
+    const auto t0 = std::chrono::steady_clock::now();
+    json j;
+    if (!o.config.empty() || fs::exists(task_dir(o.task) / "config.json")) j = load_task_config(o.task, o.config);
+    const typename W::config cfg = W::config::from_json(section(j, "task"));
+    const task_spec spec = W::make_spec(cfg);
+    const std::string policy_arg =
+        o.policy.empty() ? (task_dir(o.task) / "expert.json").string() : o.policy;
+    rollout_options ro;
+    ro.num_demos = o.num;
+    ro.seed = o.seed;
+    ro.action_mode = o.actions;
+    ro.policy_name = o.policy.empty() ? "tasks/" + o.task + "/expert.json" : o.policy;
+    if (o.pictured >= o.num)
+        throw config_error("elemental.config.range", "--picture-of " + std::to_string(o.pictured) +
+                                                         " must be below --num " + std::to_string(o.num));
+    demo::visual_options vo;
+    vo.width = o.width;
+    vo.height = o.height;
+    vo.frames = o.frames;
+    vo.supersample = o.supersample;
+
+    const policy_fn policy = policy_from_argument(policy_arg, spec, o.actions, o.seed);
+    const auto rec = demo::record_demos<W>(cfg, policy, ro, vo, o.pictured);
+    const fs::path out(o.out);
+    save_demos(out, rec.demos);
+    render::write_png(out / "visual_demo.png", rec.picture);
+    write_file_atomic(out / "text_demo.txt", demo::text_demo(rec.demos, o.pictured));
+    if (!o.no_random)
+        render::write_png(out / "random_visual_demo.png",
+                          demo::picture_of_policy<W>(cfg, random_policy(o.seed), o.seed, vo));
+    const auto st = rec.demos.stats();
+    std::cout << "wrote " << rec.demos.size() << " demonstrations of " << spec.name << " to " << out.string()
+              << " (policy " << ro.policy_name << ", " << o.actions << " actions, seed " << o.seed << ")\n";
+    std::cout << "  episode lengths:";
+    for (int l : st.lengths) std::cout << " " << l;
+    std::cout << "\n  mean return " << st.mean_return << ", " << spec.success_name << " " << st.mean_success
+              << "\n  visual demo: " << (out / "visual_demo.png").string() << " ("
+              << (spec.visual == visual_demo_kind::superimposed ? "superimposed" : "keyframes") << ", trajectory "
+              << o.pictured << ")\n  "
+              << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s\n";
+}
+
 inline void register_demos(CLI::App& app) {
-    struct options {
-        std::string task, out, config, policy;
-        std::string actions = "mean";
-        int num = 5, pictured = 0, width = 512, height = 512, frames = 8, supersample = 2;
-        std::uint64_t seed = 1;
-        bool no_random = false;
-    };
-    auto o = std::make_shared<options>();
+    auto o = std::make_shared<demos_options>();
     auto* cmd = app.add_subcommand("demos", "Roll out demonstrations from a task's expert and draw the visual demo");
     cmd->add_option("-t,--task", o->task, "Task name (see `elemental tasks`)")->required();
     cmd->add_option("-o,--out", o->out, "Output directory")->required();
@@ -86,50 +132,7 @@ inline void register_demos(CLI::App& app) {
     cmd->add_option("--frames", o->frames, "Poses in a superimposed picture")->check(CLI::Range(1, 64));
     cmd->add_option("--supersample", o->supersample, "Per-axis supersampling")->check(CLI::Range(1, 4));
     cmd->add_flag("--no-random-demo", o->no_random, "Skip random_visual_demo.png");
-    cmd->callback([o] {
-        with_task(o->task, [&]<class W>(std::type_identity<W>) {
-            const auto t0 = std::chrono::steady_clock::now();
-            json j;
-            if (!o->config.empty() || fs::exists(task_dir(o->task) / "config.json")) j = load_task_config(o->task, o->config);
-            const typename W::config cfg = W::config::from_json(section(j, "task"));
-            const task_spec spec = W::make_spec(cfg);
-            const std::string policy_arg =
-                o->policy.empty() ? (task_dir(o->task) / "expert.json").string() : o->policy;
-            rollout_options ro;
-            ro.num_demos = o->num;
-            ro.seed = o->seed;
-            ro.action_mode = o->actions;
-            ro.policy_name = o->policy.empty() ? "tasks/" + o->task + "/expert.json" : o->policy;
-            if (o->pictured >= o->num)
-                throw config_error("elemental.config.range", "--picture-of " + std::to_string(o->pictured) +
-                                                                 " must be below --num " + std::to_string(o->num));
-            demo::visual_options vo;
-            vo.width = o->width;
-            vo.height = o->height;
-            vo.frames = o->frames;
-            vo.supersample = o->supersample;
-
-            const policy_fn policy = policy_from_argument(policy_arg, spec, o->actions, o->seed);
-            const auto rec = demo::record_demos<W>(cfg, policy, ro, vo, o->pictured);
-            const fs::path out(o->out);
-            save_demos(out, rec.demos);
-            render::write_png(out / "visual_demo.png", rec.picture);
-            write_file_atomic(out / "text_demo.txt", demo::text_demo(rec.demos, o->pictured));
-            if (!o->no_random)
-                render::write_png(out / "random_visual_demo.png",
-                                  demo::picture_of_policy<W>(cfg, random_policy(o->seed), o->seed, vo));
-            const auto st = rec.demos.stats();
-            std::cout << "wrote " << rec.demos.size() << " demonstrations of " << spec.name << " to " << out.string()
-                      << " (policy " << ro.policy_name << ", " << o->actions << " actions, seed " << o->seed << ")\n";
-            std::cout << "  episode lengths:";
-            for (int l : st.lengths) std::cout << " " << l;
-            std::cout << "\n  mean return " << st.mean_return << ", " << spec.success_name << " " << st.mean_success
-                      << "\n  visual demo: " << (out / "visual_demo.png").string() << " ("
-                      << (spec.visual == visual_demo_kind::superimposed ? "superimposed" : "keyframes") << ", trajectory "
-                      << o->pictured << ")\n  "
-                      << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s\n";
-        });
-    });
+    cmd->callback([o] { cli_task_named(o->task).demos(*o); });
 }
 
 } // namespace elemental::cli

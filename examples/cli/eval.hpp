@@ -19,7 +19,7 @@ inline void register_eval(CLI::App& app) {
     cmd->add_option("-s,--seed", o->seed, "Seed of the evaluation worlds")->capture_default_str();
     cmd->add_option("-j,--threads", o->threads, "Environment threads")->capture_default_str();
     cmd->add_option("-o,--out", o->out, "Also write the result as JSON to this file");
-    cmd->callback([o] { with_task(o->task, [&]<class W>(std::type_identity<W>) { return evaluate_policy_file<W>(*o, std::cout); }); });
+    cmd->callback([o] { cli_task_named(o->task).eval(*o, std::cout); });
 }
 
 } // namespace elemental::cli

@@ -39,7 +39,7 @@ struct plan_jobs_cli {
 /// `elemental table ... --plan-jobs FILE`: writes the manifest (and with --slurm the scripts).
 inline void plan_jobs_command(const grid_options& g, const plan_jobs_cli& p) {
     if (p.submit && !p.slurm) throw config_error("elemental.config.choice", "--submit needs --slurm");
-    const job_manifest m = plan_jobs<cli_tasks>(g, p.candidate_jobs);
+    const job_manifest m = plan_jobs(g, p.candidate_jobs, cli_grid_tasks());
     m.save(p.file);
     int done = 0;
     for (const auto& j : m.jobs) done += job_finished(m, j) ? 1 : 0;
@@ -76,7 +76,7 @@ inline void register_job(CLI::App& app) {
             return;
         }
         if (o->index) {
-            run_job<cli_tasks>(m, *o->index, std::cerr);
+            run_job(m, *o->index, cli_grid_tasks(), std::cerr);
             return;
         }
         const auto t0 = std::chrono::steady_clock::now();

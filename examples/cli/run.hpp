@@ -114,7 +114,7 @@ inline void register_run(CLI::App& app) {
         if (o->resume.empty()) open_run(root, cfg);
         else if (cfg != read_run_config(root)) run_dir(root).write_json("config.json", cfg);  // more iterations
         const std::string task = run_settings::from_json(config_section(cfg, "run")).task;
-        const run_summary s = with_task(task, [&]<class W>(std::type_identity<W>) { return run_method<W>(root, cfg, notes); });
+        const run_summary s = cli_task_named(task).run(root, cfg, notes);
         std::cout << run_dir(root).read("summary.md") << "run directory: " << root.string() << "\n";
         if (!s.best) throw error("elemental.run.no_candidate", "no candidate feature function was usable (see " + root.string() + ")");
     });

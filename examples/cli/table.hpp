@@ -80,7 +80,7 @@ inline void register_table(CLI::App& app) {
         if (!o->jobs.file.empty()) return plan_jobs_command(g, o->jobs);
         if (o->jobs.candidate_jobs || o->jobs.slurm || o->jobs.submit)
             throw config_error("elemental.config.choice", "--candidate-jobs, --slurm and --submit need --plan-jobs FILE");
-        const grid_outcome r = run_grid<cli_tasks>(g, std::cerr);
+        const grid_outcome r = run_grid(g, cli_grid_tasks(), std::cerr);
         if (o->plan_only) return;
         // --collect runs nothing, so its tables state no wall time (the cells' own are in cost.md).
         const double wall = o->collect_only ? std::numeric_limits<double>::quiet_NaN()

@@ -9,16 +9,14 @@ inline void register_tasks(CLI::App& app) {
     auto verbose = std::make_shared<bool>(false);
     cmd->add_flag("-v,--verbose", *verbose, "Also print each task's observation layout");
     cmd->callback([verbose] {
-        for (const auto& name : task_names()) {
-            with_task(name, [&]<class W>(std::type_identity<W>) {
-                const auto spec = W::make_spec(typename W::config{});
-                std::cout << spec.name << "  obs " << spec.obs_dim << "  act " << spec.act_dim << "  episode "
-                          << spec.max_episode_length << "  success: " << spec.success_name << "\n    "
-                          << spec.description << "\n";
-                if (*verbose)
-                    for (const auto& f : spec.layout)
-                        std::cout << "    [" << f.begin << ":" << f.end << ") " << f.name << ": " << f.meaning << "\n";
-            });
+        for (const auto& task : cli_task_registry()) {
+            const auto spec = task.default_spec();
+            std::cout << spec.name << "  obs " << spec.obs_dim << "  act " << spec.act_dim << "  episode "
+                      << spec.max_episode_length << "  success: " << spec.success_name << "\n    "
+                      << spec.description << "\n";
+            if (*verbose)
+                for (const auto& f : spec.layout)
+                    std::cout << "    [" << f.begin << ":" << f.end << ") " << f.name << ": " << f.meaning << "\n";
         }
     });
 }

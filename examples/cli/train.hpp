@@ -31,7 +31,7 @@ inline void register_train(CLI::App& app) {
                     "Addition of ours: evaluate each checkpoint on this many episodes and keep the best as OUT/best.json (0: off)")
         ->capture_default_str();
     cmd->callback([o] {
-        const int rc = with_task(o->task, [&]<class W>(std::type_identity<W>) { return train_policy<W>(*o, std::cerr, stderr_is_terminal(), std::cout); });
+        const int rc = cli_task_named(o->task).train(*o, std::cerr, stderr_is_terminal(), std::cout);
         if (rc != 0) throw CLI::RuntimeError(rc);
     });
 }

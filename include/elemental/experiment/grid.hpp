@@ -3,7 +3,7 @@
 /// The experiment grid behind the paper's tables (`elemental table`): which rows exist and
 /// which run makes each (`table_rows`), the budgets (`table_budget`), the cells of a grid
 /// (`plan_grid`), each cell's resolved config (`cell_config`), running them (`run_grid`, over a
-/// task list) and reading a finished cell's summary (`read_cell`) into `table_data`, which
+/// task list or a `grid_tasks`) and reading a finished cell's summary (`read_cell`) into `table_data`, which
 /// report/tables.hpp renders as Table 1 (task success), Table 2 (reward correlation), Table 3
 /// (the Ant variants), the code execution rate per iteration (the paper's Figure 3) and the cost
 /// per method, in Markdown, CSV and one self-contained HTML page.
@@ -32,6 +32,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <optional>
 #include <set>
@@ -467,14 +468,31 @@ struct grid_outcome {
     int ran = 0, failed = 0, skipped = 0;
 };
 
-/// Runs every unfinished cell of the grid (tasks from `Tasks`, a task_list): a finished cell is
+/// The tasks a grid (or a job of one) can name, resolved at run time: `check` throws
+/// `[elemental.config.unknown_task]` for a name it does not know, `run` runs a cell's run
+/// directory with `run_method` for the named task. `of<Tasks>()` makes one from a task_list; the
+/// `elemental` command makes one from its task registry, so that the grid's own code is not
+/// compiled again with every task's.
+struct grid_tasks {
+    std::function<void(const std::string& task)> check;
+    std::function<run_summary(const std::string& task, const std::filesystem::path& dir, const json& cfg)> run;
+
+    template <class Tasks>
+    static grid_tasks of() {
+        return {[](const std::string& t) { Tasks::visit(t, []<class W>(std::type_identity<W>) { return 0; }); },
+                [](const std::string& t, const std::filesystem::path& dir, const json& cfg) {
+                    return Tasks::visit(t, [&]<class W>(std::type_identity<W>) { return run_method<W>(dir, cfg); });
+                }};
+    }
+};
+
+/// Runs every unfinished cell of the grid (tasks from `tasks`): a finished cell is
 /// skipped, an interrupted one resumed, a failed one (failed.json) retried, so the grid can be
 /// killed and rerun at any time. A cell started with another config (a changed budget) is an
 /// error naming it rather than a silent mix. Lines of progress go to `log`.
-template <class Tasks>
-grid_outcome run_grid(grid_options& o, std::ostream& log) {
+inline grid_outcome run_grid(grid_options& o, const grid_tasks& tasks, std::ostream& log) {
     if (o.tasks.empty()) throw config_error("elemental.config.range", "--tasks is empty");
-    for (const auto& t : o.tasks) Tasks::visit(t, []<class W>(std::type_identity<W>) { return 0; });  // unknown task: now
+    for (const auto& t : o.tasks) tasks.check(t);  // unknown task: now
     if (o.rows.empty()) o.rows = rows_in_table_order({});
     if (o.seeds.empty() || o.seeds.size() > 100)
         throw config_error("elemental.config.range", "--seeds " + std::to_string(o.seeds.size()) + " is outside [1, 100]");
@@ -516,7 +534,7 @@ grid_outcome run_grid(grid_options& o, std::ostream& log) {
         }
         const auto t0 = std::chrono::steady_clock::now();
         try {
-            const run_summary s = Tasks::visit(c.task, [&]<class W>(std::type_identity<W>) { return run_method<W>(dir, cfg); });
+            const run_summary s = tasks.run(c.task, dir, cfg);
             if (!s.best) throw error("elemental.run.no_candidate", "no candidate was usable");
             if (std::filesystem::exists(dir / "failed.json")) std::filesystem::remove(dir / "failed.json");
             ++g.ran;
@@ -530,6 +548,12 @@ grid_outcome run_grid(grid_options& o, std::ostream& log) {
         log << head << ": " << buf << " s\n";
     }
     return g;
+}
+
+/// run_grid over the tasks of a task_list.
+template <class Tasks>
+grid_outcome run_grid(grid_options& o, std::ostream& log) {
+    return run_grid(o, grid_tasks::of<Tasks>(), log);
 }
 
 } // namespace elemental

@@ -267,12 +267,11 @@ struct job_manifest {
     }
 };
 
-/// Plans the jobs of a grid (`Tasks`: the task list, to refuse an unknown task now). With
+/// Plans the jobs of a grid (`tasks`: to refuse an unknown task now). With
 /// `candidate_jobs`, loop cells are split into their units (see the file comment).
-template <class Tasks>
-job_manifest plan_jobs(grid_options o, bool candidate_jobs) {
+inline job_manifest plan_jobs(grid_options o, bool candidate_jobs, const grid_tasks& tasks) {
     if (o.tasks.empty()) throw config_error("elemental.config.range", "--tasks is empty");
-    for (const auto& t : o.tasks) Tasks::visit(t, []<class W>(std::type_identity<W>) { return 0; });
+    for (const auto& t : o.tasks) tasks.check(t);
     if (o.rows.empty()) o.rows = rows_in_table_order({});
     if (o.seeds.empty() || o.seeds.size() > 100)
         throw config_error("elemental.config.range", "--seeds " + std::to_string(o.seeds.size()) + " is outside [1, 100]");
@@ -329,6 +328,12 @@ job_manifest plan_jobs(grid_options o, bool candidate_jobs) {
     return m;
 }
 
+/// plan_jobs over the tasks of a task_list.
+template <class Tasks>
+job_manifest plan_jobs(grid_options o, bool candidate_jobs) {
+    return plan_jobs(std::move(o), candidate_jobs, grid_tasks::of<Tasks>());
+}
+
 /// The recorded outcome of a job: "done", "failed" (a cell whose method failed) or "" (none).
 inline std::string job_status(const job_manifest& m, const job_spec& j) {
     const std::filesystem::path dir = m.dir_of(j);
@@ -383,10 +388,9 @@ struct job_outcome {
     std::string error;
 };
 
-/// Runs job `index` of `m` (tasks from `Tasks`): refuses one whose dependencies are not
+/// Runs job `index` of `m` (its task from `tasks`): refuses one whose dependencies are not
 /// finished, skips a finished one, else runs it and records its result last, atomically.
-template <class Tasks>
-job_outcome run_job(const job_manifest& m, long long index, std::ostream& log) {
+inline job_outcome run_job(const job_manifest& m, long long index, const grid_tasks& tasks, std::ostream& log) {
     const job_spec& j = m.at(index);
     const std::string head = "[job " + std::to_string(j.index) + "/" + std::to_string(m.jobs.size()) + "] " + j.name();
     for (const auto& d : j.depends) {
@@ -427,7 +431,7 @@ job_outcome run_job(const job_manifest& m, long long index, std::ostream& log) {
     auto seconds = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
     job_outcome out{"done", 0, ""};
     try {
-        const run_summary s = Tasks::visit(j.task, [&]<class W>(std::type_identity<W>) { return run_method<W>(dir, j.config); });
+        const run_summary s = tasks.run(j.task, dir, j.config);
         if (j.kind != "cell")
             throw error("elemental.jobs.unit", j.name() + ": the run ended without reaching its unit (the manifest does not fit the run)");
         if (!s.best) throw error("elemental.run.no_candidate", "no candidate was usable");
@@ -456,6 +460,12 @@ job_outcome run_job(const job_manifest& m, long long index, std::ostream& log) {
     std::snprintf(buf, sizeof buf, "%.1f", out.seconds);
     log << head << ": " << out.status << " in " << buf << " s\n";
     return out;
+}
+
+/// run_job over the tasks of a task_list.
+template <class Tasks>
+job_outcome run_job(const job_manifest& m, long long index, std::ostream& log) {
+    return run_job(m, index, grid_tasks::of<Tasks>(), log);
 }
 
 /// What the local runner did.

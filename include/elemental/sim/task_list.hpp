@@ -7,6 +7,7 @@
 #include <elemental/util/error.hpp>
 
 #include <string>
+#include <tuple>
 #include <type_traits>
 #include <vector>
 
@@ -26,6 +27,10 @@ struct task_list {
     /// This list with more tasks after it (a user's own list on top of the project's).
     template <class... More>
     using with = task_list<Worlds..., More...>;
+
+    /// The I-th task of the list.
+    template <std::size_t I>
+    using at = std::tuple_element_t<I, std::tuple<Worlds...>>;
 
     /// Names in list order.
     static std::vector<std::string> names() { return {task_name_of<Worlds>()...}; }
