@@ -7,7 +7,9 @@ set(ELEMENTAL_CLI_TASK_UNITS 1 CACHE STRING "Translation units the elemental com
 if(NOT ELEMENTAL_CLI_TASK_UNITS MATCHES "^[1-9][0-9]*$")
   message(FATAL_ERROR "ELEMENTAL_CLI_TASK_UNITS must be a positive integer, not \"${ELEMENTAL_CLI_TASK_UNITS}\"")
 endif()
-set(ELEMENTAL_CLI_LIBS elemental::elemental elemental::physics elemental::render elemental::vlm CLI11::CLI11)
+# (a cache entry, so that the function below finds it from other directories: tests/)
+set(ELEMENTAL_CLI_LIBS elemental::elemental elemental::physics elemental::render elemental::vlm CLI11::CLI11
+    CACHE INTERNAL "Libraries of the elemental command's units")
 add_library(elemental_cli_main OBJECT elemental.cpp)
 target_link_libraries(elemental_cli_main PRIVATE ${ELEMENTAL_CLI_LIBS})
 elemental_own_target(elemental_cli_main)

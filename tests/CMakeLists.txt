@@ -9,9 +9,16 @@ endif()
 # tests/tasks/pendulum, added as README's "Add your own task" says).
 if(TARGET elemental_cli)
   # The command's main unit is the same object as elemental_cli's; only the tasks' unit differs.
+  find_package(CLI11 REQUIRED)
   elemental_cli_executable(elemental_test_tasks 1 "ELEMENTAL_TASK_LIST_HEADER=<tests/tasks/all.hpp>"
                            "ELEMENTAL_TASK_LIST=elemental::tasks_with_tests::all")
 endif()
+
+# The test programs' optimisation, after the build type's flags (the last -O wins). -O2 compiles
+# the suite in less time than Release's -O3 and gives the same numbers (no -ffast-math, FMA
+# contraction off: the level changes no floating-point result); the command, the examples and
+# the benchmarks keep the build type's flags.
+set(ELEMENTAL_TEST_OPTIMIZATION "-O2" CACHE STRING "Optimisation flag of the test programs (empty: the build type's)")
 
 # One doctest main (compiled once), one test program per tests/<unit>_test.cpp: a new unit needs
 # no CMake edit, and a unit can be built alone (`cmake --build build --target test_<unit>`).
@@ -30,6 +37,9 @@ foreach(src ${ELEMENTAL_TEST_SOURCES})
     ELEMENTAL_CLI_PATH="$<$<TARGET_EXISTS:elemental_cli>:$<TARGET_FILE:elemental_cli>>"
     ELEMENTAL_TEST_TASKS_CLI_PATH="$<$<TARGET_EXISTS:elemental_test_tasks>:$<TARGET_FILE:elemental_test_tasks>>")
   elemental_own_target(test_${unit})
+  if(ELEMENTAL_TEST_OPTIMIZATION)
+    target_compile_options(test_${unit} PRIVATE ${ELEMENTAL_TEST_OPTIMIZATION})
+  endif()
   if(unit MATCHES "^vlm_")
     target_link_libraries(test_${unit} PRIVATE PkgConfig::elemental_httplib)
   endif()

@@ -1,7 +1,7 @@
 // Demonstrations: NPY encoding, rollout of a hand-written balancing controller, save/load
 // round trip, one clear error line for every kind of damaged or mismatched file, same seed =>
 // same bytes, the text demo, the composer's arithmetic, the visual demo's pixels, and the
-// `elemental demos` command end to end.
+// `elemental demos` command end to end, and the same bytes from it as from this program.
 #include <elemental/sim/vec_env.hpp>
 #include <elemental/util/atomic_file.hpp>
 #include <elemental/demo/composer.hpp>
@@ -10,7 +10,9 @@
 #include <elemental/demo/rollout.hpp>
 #include <elemental/demo/text_demo.hpp>
 #include <elemental/demo/visual_demo.hpp>
+#include <tasks/ant/ant.hpp>
 #include <tasks/cartpole/cartpole.hpp>
+#include <examples/cli/demos.hpp>
 
 #include <doctest/doctest.h>
 
@@ -455,3 +457,30 @@ TEST_CASE("scripts/demo_summary.py reads what `elemental demos` writes: one line
     CHECK(slurp(d / "bad.txt") == "demo_summary: --obs 4 is outside [0, 3]\n");
 }
 #endif
+
+TEST_CASE("Ant's demonstrations: this program and the command write the same bytes (other units, other -O)") {
+    // The command is built -O3 in its own units; this program with ELEMENTAL_TEST_OPTIMIZATION
+    // (-O2) and other code around the same functions. With FMA contraction off and no fast-math,
+    // neither inlining nor the level may change a number: Ant's rollouts are chaotic, so a
+    // difference in one rounding would show in the observations within a few hundred steps.
+    const std::string cli = ELEMENTAL_CLI_PATH;
+    REQUIRE_FALSE(cli.empty());
+    const fs::path here = scratch("ant_here"), there = scratch("ant_cli");
+    cli::demos_options o;
+    o.task = "ant";
+    o.out = here.string();
+    o.num = 1;
+    o.no_random = true;
+    cli::demos_for<tasks::ant>(o);
+    const std::string cmd = cli + " demos --task ant --num 1 --no-random-demo --out " + there.string() + " > " +
+                            (there / "log.txt").string() + " 2>&1";
+    REQUIRE(std::system(cmd.c_str()) == 0);
+    const demo_set d = load_demos(here, tasks::ant::make_spec({}));
+    CHECK(d.stats().lengths.at(0) > 200);  // long enough for a rounding difference to grow
+    for (const char* f : {"demos.json", "observations.npy", "next_observations.npy", "actions.npy", "rewards.npy",
+                          "success.npy", "episode_lengths.npy", "visual_demo.png", "text_demo.txt"}) {
+        CAPTURE(f);
+        REQUIRE(fs::exists(there / f));
+        CHECK(slurp(here / f) == slurp(there / f));
+    }
+}
