@@ -5,7 +5,7 @@
 // hold the tasks' code (examples/cli_tasks.cpp, built ELEMENTAL_CLI_TASK_UNITS times, each with
 // a share of the task list), and added here before main() runs. So the command's own code
 // (option parsing, tables, reports, jobs) is compiled once, apart from the tasks', and the
-// shares compile in parallel: the header-only library itself is unchanged by this.
+// shares compile in parallel. The library stays header-only: this is the command's own build.
 #include <elemental/experiment/grid.hpp>
 #include <elemental/loop/human_note.hpp>
 #include <elemental/run/summary.hpp>
