@@ -3,81 +3,14 @@
 // the run completes with the committed expert's demonstrations and its four-keyframe picture, the
 // summary's success is the drawer-open rate (in [0, 1]); the three demo-input ablations and every
 // baseline method complete too. `elemental tasks -v` lists the task with its layout.
-#include <elemental/util/atomic_file.hpp>
-#include <elemental/util/config.hpp>
-
-#include <doctest/doctest.h>
+#include "task_cli_helpers.hpp"
 
 #include <cmath>
 #include <cstdio>
-#include <fcntl.h>
-#include <filesystem>
-#include <string>
-#include <sys/wait.h>
-#include <unistd.h>
-#include <vector>
 
 namespace fs = std::filesystem;
 using elemental::json;
-
-namespace {
-
-const std::string cli = ELEMENTAL_CLI_PATH;
-
-fs::path scratch(const std::string& name) {
-    auto p = fs::temp_directory_path() / ("elemental_franka_cli_" + std::to_string(::getpid()) + "_" + name);
-    fs::remove_all(p);
-    fs::create_directories(p);
-    return p;
-}
-
-/// Runs the command with stdout and stderr to `log`; returns its exit code.
-int run(std::vector<std::string> args, const fs::path& log, const std::vector<std::string>& extra = {}) {
-    args.insert(args.end(), extra.begin(), extra.end());
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-        const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        ::dup2(fd, 1);
-        ::dup2(fd, 2);
-        std::vector<char*> argv;
-        for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-        argv.push_back(nullptr);
-        ::execv(argv[0], argv.data());
-        ::_exit(127);
-    }
-    int st = 0;
-    ::waitpid(pid, &st, 0);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-}
-
-/// The task's own config with the smoke budget's world counts (and `task` keys merged in).
-fs::path smoke_config(const std::string& task, const fs::path& dir, const json& task_keys = json::object()) {
-    json c = elemental::read_json_file(fs::path(ELEMENTAL_SOURCE_DIR) / "tasks" / task / "config.json");
-    c["loop"]["train_envs"] = 128;
-    c["loop"]["eval_envs"] = 8;
-    for (const auto& [k, v] : task_keys.items()) c["task"][k] = v;
-    const fs::path p = dir / (task + "_smoke.json");
-    elemental::write_file_atomic(p, c.dump(2));
-    return p;
-}
-
-json smoke_run(const std::string& task, const json& task_keys = json::object(),
-               const std::vector<std::string>& extra = {}, const std::string& name = "run") {
-    const auto dir = scratch(task + "_" + name);
-    ::setenv("XDG_CACHE_HOME", (dir / "cache").c_str(), 1);
-    const fs::path out = dir / "run";
-    const int rc = run({cli, "run", "--task", task, "--config", smoke_config(task, dir, task_keys).string(), "--iterations", "1",
-                        "--samples", "1", "--irl-iterations", "1", "--policy-epochs", "2", "--threads", "2", "--seed",
-                        "3", "--out", out.string()},
-                       dir / "run.log", extra);
-    INFO("log: " << elemental::read_file(dir / "run.log"));
-    REQUIRE(rc == 0);
-    REQUIRE(fs::exists(out / "summary.json"));
-    CHECK(fs::exists(out / "demos" / "demos.json"));
-    return elemental::read_json_file(out / "summary.json");
-}
-
-} // namespace
+using namespace elemental::task_cli;
 
 TEST_CASE("elemental tasks -v lists franka_cabinet with its layout") {
     REQUIRE_MESSAGE(!cli.empty(), "the elemental command is built with the tests");
