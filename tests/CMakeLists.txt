@@ -20,36 +20,102 @@ endif()
 # the benchmarks keep the build type's flags.
 set(ELEMENTAL_TEST_OPTIMIZATION "-O2" CACHE STRING "Optimisation flag of the test programs (empty: the build type's)")
 
-# One doctest main (compiled once), one test program per tests/<unit>_test.cpp: a new unit needs
-# no CMake edit, and a unit can be built alone (`cmake --build build --target test_<unit>`).
+# One doctest main (compiled once), and the test units tests/<unit>_test.cpp: a new unit needs no
+# CMake edit. Every TEST_CASE is a ctest test named "<unit>: <case>" whichever way it is built.
 add_library(elemental_test_main OBJECT main.cpp)
 target_link_libraries(elemental_test_main PUBLIC doctest::doctest)
 file(GLOB ELEMENTAL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
-foreach(src ${ELEMENTAL_TEST_SOURCES})
-  get_filename_component(unit ${src} NAME_WE)
-  string(REGEX REPLACE "_test$" "" unit ${unit})
-  add_executable(test_${unit} ${src} $<TARGET_OBJECTS:elemental_test_main>)
-  target_link_libraries(test_${unit} PRIVATE elemental::elemental elemental::physics elemental::render
+
+# Grouped test programs (default): the units of a group are compiled as ONE translation unit, so
+# the headers they share (Eigen, Bullet, nlohmann, the framework's inline code) are compiled once
+# per group instead of once per unit. Most of a unit's compile time was those headers (demo's
+# headers alone: 37 of its 53 CPU-s of parsing), which is what kept the suite's build near 25 min.
+# OFF: one program per unit (`cmake --build build --target test_<unit>` builds one alone).
+option(ELEMENTAL_TEST_UNITY "Compile the test units in groups, one translation unit per group" ON)
+# The groups: units that use the same headers go together. A unit's static initialisers run in
+# every test of its program, so a process-wide setting made at start-up is shared, never made per
+# unit (tests/temp_cache.hpp: the one private XDG_CACHE_HOME of a program). A unit in no group
+# gets a program of its own.
+set(ELEMENTAL_TEST_GROUPS
+  "locomotion:ant,humanoid,anymal,cartpole,bullet_world,concepts"
+  "manipulation:allegro_hand,franka_cabinet,ballbalance,quadcopter"
+  "pictures:allegro_hand_picture,franka_cabinet_picture,render,demo,report"
+  "learning:ppo,mlp,gae,loop,irl,table"
+  "features:features_compile,features_extract,features_probe,feedback,offline"
+  "methods:ablation,baselines,prompt,features_isolation,jobs"
+  "vlm:vlm_cache,vlm_core,vlm_openai,vlm_cli_faults,vlm_note_cli"
+  "commands:cli_run,custom_task_cli,human_feedback,locomotion_picture,readme_walk,report_methods,allegro_hand_cli,franka_cabinet_cli,new_tasks_cli")
+
+# A test program with its sources and the units whose cases it holds.
+function(elemental_test_program tgt units)
+  add_executable(${tgt} ${ARGN} $<TARGET_OBJECTS:elemental_test_main>)
+  target_link_libraries(${tgt} PRIVATE elemental::elemental elemental::physics elemental::render
                         elemental::vlm doctest::doctest)
-  target_compile_definitions(test_${unit} PRIVATE
+  target_compile_definitions(${tgt} PRIVATE
     ELEMENTAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     ELEMENTAL_TEST_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}"
     ELEMENTAL_CLI_PATH="$<$<TARGET_EXISTS:elemental_cli>:$<TARGET_FILE:elemental_cli>>"
     ELEMENTAL_TEST_TASKS_CLI_PATH="$<$<TARGET_EXISTS:elemental_test_tasks>:$<TARGET_FILE:elemental_test_tasks>>")
-  elemental_own_target(test_${unit})
+  elemental_own_target(${tgt})
   if(ELEMENTAL_TEST_OPTIMIZATION)
-    target_compile_options(test_${unit} PRIVATE ${ELEMENTAL_TEST_OPTIMIZATION})
+    target_compile_options(${tgt} PRIVATE ${ELEMENTAL_TEST_OPTIMIZATION})
   endif()
-  if(unit MATCHES "^vlm_")
-    target_link_libraries(test_${unit} PRIVATE PkgConfig::elemental_httplib)
+  if(units MATCHES "(^|;)vlm_")
+    target_link_libraries(${tgt} PRIVATE PkgConfig::elemental_httplib)
   endif()
   if(TARGET elemental_cli)
-    add_dependencies(test_${unit} elemental_cli)
+    add_dependencies(${tgt} elemental_cli)
   endif()
-  if(unit STREQUAL "custom_task_cli" AND TARGET elemental_test_tasks)
-    add_dependencies(test_${unit} elemental_test_tasks)
+  if(units MATCHES "(^|;)custom_task_cli(;|$)" AND TARGET elemental_test_tasks)
+    add_dependencies(${tgt} elemental_test_tasks)
   endif()
-  doctest_discover_tests(test_${unit} TEST_PREFIX "${unit}: ")
+  # ctest learns the cases when it reads the test files (tests/doctest_units.cmake), each run as
+  # `<program> --source-file=*/<unit>_test.cpp --test-case=<case>`.
+  file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/${tgt}_units.cmake CONTENT
+       "set(ELEMENTAL_UNITS_EXE \"$<TARGET_FILE:${tgt}>\")\nset(ELEMENTAL_UNITS \"${units}\")\nset(ELEMENTAL_UNITS_DIR \"${CMAKE_CURRENT_BINARY_DIR}\")\nset(ELEMENTAL_UNITS_CMAKE \"${CMAKE_COMMAND}\")\ninclude(\"${CMAKE_CURRENT_SOURCE_DIR}/doctest_units.cmake\")\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${CMAKE_CURRENT_BINARY_DIR}/${tgt}_units.cmake)
+endfunction()
+
+set(ungrouped ${ELEMENTAL_TEST_SOURCES})
+if(ELEMENTAL_TEST_UNITY)
+  foreach(group ${ELEMENTAL_TEST_GROUPS})
+    string(REGEX MATCH "^[^:]+" name ${group})
+    string(REGEX REPLACE "^[^:]+:" "" units ${group})
+    string(REPLACE "," ";" units ${units})
+    if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${name}_test.cpp)
+      message(FATAL_ERROR "ELEMENTAL_TEST_GROUPS: group ${name} has the name of the unit tests/${name}_test.cpp (both would be test_${name})")
+    endif()
+    # The group's translation unit: every unit's #include lines first, outside any namespace (the
+    # headers are guarded, so the unit's own #include lines below then add nothing); then each
+    # unit's code in a namespace of its own, so that helpers of the same name do not collide.
+    set(preamble "")
+    set(bodies "")
+    set(present "")
+    foreach(unit ${units})
+      set(src ${CMAKE_CURRENT_SOURCE_DIR}/${unit}_test.cpp)
+      if(NOT EXISTS ${src})
+        message(FATAL_ERROR "ELEMENTAL_TEST_GROUPS: group ${name} names unit ${unit}, but ${src} does not exist")
+      endif()
+      list(REMOVE_ITEM ungrouped ${src})
+      list(APPEND present ${unit})
+      set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${src})
+      file(STRINGS ${src} includes REGEX "^#include ")
+      foreach(inc ${includes})
+        string(REGEX REPLACE "^#include \"([^\"]+)\"" "#include \"${CMAKE_CURRENT_SOURCE_DIR}/\\1\"" inc "${inc}")
+        string(APPEND preamble "${inc}\n")
+      endforeach()
+      string(APPEND bodies "namespace elemental_test_unit_${unit} {\n#include \"${src}\"\n} // namespace elemental_test_unit_${unit}\n")
+    endforeach()
+    set(unity ${CMAKE_CURRENT_BINARY_DIR}/test_group_${name}.cpp)
+    file(CONFIGURE OUTPUT ${unity} CONTENT
+         "// Generated by tests/CMakeLists.txt (ELEMENTAL_TEST_UNITY): the units ${present}.\n${preamble}\n${bodies}" @ONLY)
+    elemental_test_program(test_${name} "${present}" ${unity})
+  endforeach()
+endif()
+foreach(src ${ungrouped})
+  get_filename_component(unit ${src} NAME_WE)
+  string(REGEX REPLACE "_test$" "" unit ${unit})
+  elemental_test_program(test_${unit} "${unit}" ${src})
 endforeach()
 
 # Every TEST_CASE runs under ctest: a ';' in its name would split it into tests that match nothing.

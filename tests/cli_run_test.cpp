@@ -7,6 +7,8 @@
 
 #include <doctest/doctest.h>
 
+#include "task_cli_helpers.hpp"
+
 #include <chrono>
 #include <fcntl.h>
 #include <csignal>
@@ -20,38 +22,9 @@
 
 namespace fs = std::filesystem;
 using elemental::json;
+using namespace elemental::task_cli;
 
 namespace {
-
-const std::string cli = ELEMENTAL_CLI_PATH;
-
-fs::path scratch(const std::string& name) {
-    auto p = fs::temp_directory_path() / ("elemental_cli_test_" + std::to_string(::getpid()) + "_" + name);
-    fs::remove_all(p);
-    fs::create_directories(p);
-    return p;
-}
-
-pid_t spawn(const std::vector<std::string>& args, const fs::path& log) {
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-        const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        ::dup2(fd, 1);
-        ::dup2(fd, 2);
-        std::vector<char*> argv;
-        for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-        argv.push_back(nullptr);
-        ::execv(argv[0], argv.data());
-        ::_exit(127);
-    }
-    return pid;
-}
-
-int wait_exit(pid_t pid) {
-    int st = 0;
-    ::waitpid(pid, &st, 0);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-}
 
 std::vector<std::string> run_args(const fs::path& out) {
     return {cli, "run", "--task", "cartpole", "--iterations", "2", "--samples", "2", "--irl-iterations", "2",

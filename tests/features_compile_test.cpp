@@ -9,6 +9,8 @@
 
 #include <doctest/doctest.h>
 
+#include "temp_cache.hpp"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -21,17 +23,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-/// A private XDG_CACHE_HOME for this test program, removed at exit.
-struct temp_cache {
-    std::string dir;
-    temp_cache() {
-        char t[] = "/tmp/elemental_features_compile.XXXXXX";
-        dir = ::mkdtemp(t);
-        ::setenv("XDG_CACHE_HOME", dir.c_str(), 1);
-    }
-    ~temp_cache() { fs::remove_all(dir); }
-};
-const temp_cache the_cache;
+using elemental::test::the_cache;
 
 std::string cartpole_source() { return tasks::cartpole_features::source(); }
 

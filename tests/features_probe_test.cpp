@@ -12,6 +12,8 @@
 
 #include <doctest/doctest.h>
 
+#include "temp_cache.hpp"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -28,16 +30,7 @@ static_assert(FeatureFn<tasks::cartpole_features>);
 
 namespace {
 
-struct temp_cache {
-    std::string dir;
-    temp_cache() {
-        char t[] = "/tmp/elemental_features_probe.XXXXXX";
-        dir = ::mkdtemp(t);
-        ::setenv("XDG_CACHE_HOME", dir.c_str(), 1);
-    }
-    ~temp_cache() { fs::remove_all(dir); }
-};
-const temp_cache the_cache;
+using elemental::test::the_cache;
 
 const jit_compiler& jit() {
     static const jit_compiler j;

@@ -9,6 +9,8 @@
 
 #include <doctest/doctest.h>
 
+#include "task_cli_helpers.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -24,34 +26,13 @@ using elemental::json;
 
 namespace {
 
-const std::string cli = ELEMENTAL_CLI_PATH;
+using elemental::task_cli::cli;
+using elemental::task_cli::scratch;
 
-fs::path scratch(const std::string& name) {
-    auto p = fs::temp_directory_path() / ("elemental_human_feedback_" + std::to_string(::getpid()) + "_" + name);
-    fs::remove_all(p);
-    fs::create_directories(p);
-    return p;
-}
-
-/// Runs the command with stdin from /dev/null (not a terminal), output in `log`; its exit status.
+/// Runs the command (stdin from /dev/null: not a terminal), output in `log`; its exit status.
 int run(std::vector<std::string> args, const fs::path& log) {
     args.insert(args.begin(), cli);
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-        const int in = ::open("/dev/null", O_RDONLY);
-        ::dup2(in, 0);
-        const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        ::dup2(fd, 1);
-        ::dup2(fd, 2);
-        std::vector<char*> argv;
-        for (auto& a : args) argv.push_back(a.data());
-        argv.push_back(nullptr);
-        ::execv(argv[0], argv.data());
-        ::_exit(127);
-    }
-    int st = 0;
-    ::waitpid(pid, &st, 0);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+    return elemental::task_cli::run(args, log);
 }
 
 bool has(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }

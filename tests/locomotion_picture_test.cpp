@@ -5,8 +5,6 @@
 // (the robot pixels span clearly more width than one pose's height).
 #include <elemental/util/atomic_file.hpp>
 
-#define STB_IMAGE_IMPLEMENTATION
-#define STB_IMAGE_STATIC
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-function"
 #pragma GCC diagnostic ignored "-Wsign-compare"

@@ -6,8 +6,6 @@
 #include <elemental/render/renderer.hpp>
 #include <tasks/cartpole/cartpole.hpp>
 
-#define STB_IMAGE_IMPLEMENTATION
-#define STB_IMAGE_STATIC
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-function"
 #pragma GCC diagnostic ignored "-Wsign-compare"

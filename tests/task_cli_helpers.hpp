@@ -1,8 +1,9 @@
 #pragma once
-// The helpers of the task CLI tests (allegro_hand_cli, franka_cabinet_cli, new_tasks_cli): run
-// the real `elemental` command with its output in a log, and a smoke-budget `elemental run` of a
-// task with its own config (128 training and 8 evaluation worlds, one iteration, one sample, one
-// IRL step of two PPO epochs), which must exit 0 and write its summary and demonstrations.
+// The helpers of the tests that run the real `elemental` command (cli_run, human_feedback, the
+// vlm_*_cli tests and the task CLI tests): start it with its output in a log and wait for it; and
+// a smoke-budget `elemental run` of a task with its own config (128 training and 8 evaluation
+// worlds, one iteration, one sample, one IRL step of two PPO epochs), which must exit 0 and write
+// its summary and demonstrations.
 #include <elemental/util/atomic_file.hpp>
 #include <elemental/util/config.hpp>
 
@@ -13,6 +14,7 @@
 #include <string>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <utility>
 #include <vector>
 
 namespace elemental::task_cli {
@@ -29,23 +31,51 @@ inline fs::path scratch(const std::string& name) {
     return p;
 }
 
-/// Runs the command with stdout and stderr to `log`, `extra` after `args`; returns its exit code.
-inline int run(std::vector<std::string> args, const fs::path& log, const std::vector<std::string>& extra = {}) {
-    args.insert(args.end(), extra.begin(), extra.end());
+/// What a child gets besides its arguments: environment variables set or removed.
+struct child_env {
+    std::vector<std::pair<std::string, std::string>> set;
+    std::vector<std::string> unset;
+};
+
+/// Starts `args` (args[0] is the program's path) with stdin from /dev/null (never a terminal, as
+/// under CI), stdout and stderr to `log`, and `env` applied in the child; returns its pid.
+inline pid_t spawn(const std::vector<std::string>& args, const fs::path& log, const child_env& env = {}) {
     const pid_t pid = ::fork();
     if (pid == 0) {
+        const int in = ::open("/dev/null", O_RDONLY);
+        ::dup2(in, 0);
         const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
         ::dup2(fd, 1);
         ::dup2(fd, 2);
+        for (const auto& [k, v] : env.set) ::setenv(k.c_str(), v.c_str(), 1);
+        for (const auto& k : env.unset) ::unsetenv(k.c_str());
         std::vector<char*> argv;
         for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
         argv.push_back(nullptr);
         ::execv(argv[0], argv.data());
         ::_exit(127);
     }
+    return pid;
+}
+
+/// Waits for `pid`; its exit code, or 128 + the signal that ended it.
+inline int wait_exit(pid_t pid) {
     int st = 0;
     ::waitpid(pid, &st, 0);
     return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+}
+
+/// The environment of a run against the OpenAI-compatible server at `base` (no key: a loopback
+/// server needs none), with its feature cache in `cache`.
+inline child_env vlm_env(const std::string& base, const fs::path& cache) {
+    return {{{"OPENAI_BASE_URL", base}, {"XDG_CACHE_HOME", cache.string()}}, {"OPENAI_API_KEY"}};
+}
+
+/// Runs the command with stdout and stderr to `log`, `extra` after `args`; returns its exit code.
+inline int run(std::vector<std::string> args, const fs::path& log, const std::vector<std::string>& extra = {},
+               const child_env& env = {}) {
+    args.insert(args.end(), extra.begin(), extra.end());
+    return wait_exit(spawn(args, log, env));
 }
 
 /// The task's own config with the smoke budget's world counts (and `task` keys merged in).

@@ -10,6 +10,8 @@
 
 #include <doctest/doctest.h>
 
+#include "task_cli_helpers.hpp"
+
 #include <cstdlib>
 
 #include <atomic>
@@ -36,34 +38,12 @@ const std::string cli = [] {
     return std::string(p != nullptr && *p != 0 ? p : ELEMENTAL_CLI_PATH);
 }();
 
-fs::path scratch(const std::string& name) {
-    auto p = fs::temp_directory_path() / ("elemental_vlm_cli_" + std::to_string(::getpid()) + "_" + name);
-    fs::remove_all(p);
-    fs::create_directories(p);
-    return p;
-}
+using elemental::task_cli::scratch;
 
-/// Runs the CLI with OPENAI_BASE_URL at `base` (no key: a loopback server needs none); returns
-/// its exit status, its output in `log`.
+/// Runs the CLI against the server at `base`; returns its exit status, its output in `log`.
 int run_cli(std::vector<std::string> args, const std::string& base, const fs::path& cache, const fs::path& log) {
     args.insert(args.begin(), cli);
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-        const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        ::dup2(fd, 1);
-        ::dup2(fd, 2);
-        ::setenv("OPENAI_BASE_URL", base.c_str(), 1);
-        ::unsetenv("OPENAI_API_KEY");
-        ::setenv("XDG_CACHE_HOME", cache.c_str(), 1);
-        std::vector<char*> argv;
-        for (auto& a : args) argv.push_back(a.data());
-        argv.push_back(nullptr);
-        ::execv(argv[0], argv.data());
-        ::_exit(127);
-    }
-    int st = 0;
-    ::waitpid(pid, &st, 0);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+    return elemental::task_cli::run(args, log, {}, elemental::task_cli::vlm_env(base, cache));
 }
 
 /// A usable Cartpole feature function (the README's example).
