@@ -9,6 +9,7 @@
 #include <elemental/experiment/grid.hpp>
 #include <elemental/loop/human_note.hpp>
 #include <elemental/run/summary.hpp>
+#include <elemental/sim/task_list.hpp>
 #include <elemental/sim/task_spec.hpp>
 #include <elemental/util/error.hpp>
 #include <elemental/util/config.hpp>
@@ -63,13 +64,11 @@ inline std::vector<std::string> task_names() {
 }
 
 /// The task called `name`; an unknown name throws `[elemental.config.unknown_task]` with the
-/// known names (the message of task_list::visit).
+/// known names (sim/task_list.hpp's unknown_task_error, as task_list::visit).
 inline const cli_task& cli_task_named(const std::string& name) {
     for (const auto& t : cli_task_registry())
         if (t.name == name) return t;
-    std::string known;
-    for (const auto& n : task_names()) known += (known.empty() ? "" : ", ") + n;
-    throw config_error("elemental.config.unknown_task", "unknown task \"" + name + "\" (known: " + known + ")");
+    throw unknown_task_error(name, task_names());
 }
 
 /// The registry as the grid and the jobs take their tasks.

@@ -20,6 +20,14 @@ std::string task_name_of() {
     return W::make_spec(typename W::config{}).name;
 }
 
+/// `[elemental.config.unknown_task]`: `name` is not one of `known` (listed in the message), as
+/// every lookup of a task by name reports it.
+inline config_error unknown_task_error(const std::string& name, const std::vector<std::string>& known) {
+    std::string list;
+    for (const auto& n : known) list += (list.empty() ? "" : ", ") + n;
+    return config_error("elemental.config.unknown_task", "unknown task \"" + name + "\" (known: " + list + ")");
+}
+
 template <class... Worlds>
 struct task_list {
     static constexpr std::size_t size = sizeof...(Worlds);
@@ -57,11 +65,7 @@ private:
     static decltype(auto) visit_impl(const std::string& name, F& f) {
         if (task_name_of<W>() == name) return f(std::type_identity<W>{});
         if constexpr (sizeof...(Rest) > 0) return visit_impl<F, Rest...>(name, f);
-        else {
-            std::string known;
-            for (const auto& n : names()) known += (known.empty() ? "" : ", ") + n;
-            throw config_error("elemental.config.unknown_task", "unknown task \"" + name + "\" (known: " + known + ")");
-        }
+        else throw unknown_task_error(name, names());
     }
 };
 
