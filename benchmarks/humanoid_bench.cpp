@@ -23,67 +23,39 @@
 // largest distance between our body origins and MuJoCo's at 20 random joint configurations.
 // items_per_second = control steps per wall second; per_cpu_s = control steps per CPU second of
 // the process (the rate of one busy core, the figure to read when the machine is shared).
-#include <elemental/sim/vec_env.hpp>
-#include <elemental/util/thread_team.hpp>
+#include "step_bench.hpp"
+
 #include <tasks/humanoid/humanoid.hpp>
-
-#include <benchmark/benchmark.h>
-
-#ifdef ELEMENTAL_HAVE_MUJOCO
-#include <mujoco/mujoco.h>
-#endif
 
 #include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
-#include <ctime>
 #include <filesystem>
 #include <array>
-#include <map>
 #include <memory>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
 using namespace elemental;
+using namespace elemental::bench;
 namespace hm = elemental::tasks::humanoid_model;
 
 namespace {
 
-constexpr int num_action_sets = 16;
 constexpr int act_dim = 21;
 constexpr const char* debian_humanoid = "/usr/share/mujoco/model/humanoid/humanoid.xml";
-
-double process_cpu_seconds() {
-    timespec ts{};
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
-
-std::vector<Eigen::MatrixXf> random_actions(int n) {
-    rng g(3);
-    std::vector<Eigen::MatrixXf> actions(num_action_sets, Eigen::MatrixXf(act_dim, n));
-    for (auto& a : actions)
-        for (int i = 0; i < a.size(); ++i) a.data()[i] = uniform(g, -1.0f, 1.0f);
-    return actions;
-}
 
 void humanoid_steps(benchmark::State& state) {
     const int n = static_cast<int>(state.range(0));
     const int threads = static_cast<int>(state.range(1));
     vec_env<tasks::humanoid> env({}, {.num_envs = n, .threads = threads, .seed = 1});
     env.reset();
-    const auto actions = random_actions(n);
-    std::size_t k = 0;
     std::int64_t resets = 0;
-    const double cpu0 = process_cpu_seconds();
-    for (auto _ : state) {
-        const auto& b = env.step(actions[k++ % actions.size()]);
+    time_steps(state, n, act_dim, [&](const Eigen::MatrixXf& a) {
+        const auto& b = env.step(a);
         for (int i = 0; i < n; ++i) resets += b.done[static_cast<std::size_t>(i)];
-    }
-    state.SetItemsProcessed(state.iterations() * n);
-    state.counters["per_cpu_s"] = static_cast<double>(state.iterations() * n) / (process_cpu_seconds() - cpu0);
+    });
     state.counters["blowups"] = static_cast<double>(env.last().blowups);
     state.counters["steps_per_episode"] = resets ? static_cast<double>(state.iterations() * n) / static_cast<double>(resets) : 0.0;
 }
@@ -204,71 +176,55 @@ void cross_check() {
     mj_deleteModel(m);
 }
 
-/// 64 mjData over one mjModel, split across a thread team like vec_env's worlds.
+/// The peer: Debian's humanoid (with nv_humanoid's numbers, or as shipped), the actions as motor
+/// controls in the task's DOF order, two steps per control step, the task's reset rule.
 class mujoco_humanoid {
 public:
-    mujoco_humanoid(int n, int threads, bool nv_numbers) : n_(n), team_(threads) {
-        model_ = load_debian_humanoid();
-        if (nv_numbers) apply_nv_humanoid(model_);
-        for (int a = 0; a < model_->nu; ++a) {
+    mujoco_humanoid(int n, int threads, bool nv_numbers) : pool_(model(nv_numbers), n, threads) {
+        const mjModel* m = pool_.model();
+        for (int a = 0; a < m->nu; ++a) {
             // Action column of the actuator's joint (DOF order = file order after the free joint).
-            dof_of_actuator_.push_back(model_->jnt_dofadr[model_->actuator_trnid[2 * a]] - 6);
+            dof_of_actuator_.push_back(m->jnt_dofadr[m->actuator_trnid[2 * a]] - 6);
         }
-        data_.resize(static_cast<std::size_t>(n));
-        steps_.assign(static_cast<std::size_t>(n), 0);
-        rngs_.reserve(static_cast<std::size_t>(n));
-        for (int i = 0; i < n; ++i) rngs_.emplace_back(derive_seed(1, static_cast<std::uint64_t>(i)));
-        team_.run([this](int t) {
-            for (int i = begin(t); i < begin(t + 1); ++i) {
-                data_[static_cast<std::size_t>(i)] = mj_makeData(model_);
-                reset(i);
-            }
-        });
+        pool_.for_each_world([this](int i) { reset(i); });
     }
-    ~mujoco_humanoid() {
-        for (auto* d : data_) mj_deleteData(d);
-        mj_deleteModel(model_);
-    }
-    mujoco_humanoid(const mujoco_humanoid&) = delete;
-    mujoco_humanoid& operator=(const mujoco_humanoid&) = delete;
 
     void step(const Eigen::MatrixXf& actions) {
-        team_.run([&](int t) {
-            for (int i = begin(t); i < begin(t + 1); ++i) {
-                mjData* d = data_[static_cast<std::size_t>(i)];
-                for (int a = 0; a < model_->nu; ++a) d->ctrl[a] = actions(dof_of_actuator_[static_cast<std::size_t>(a)], i);
-                mj_step(model_, d);
-                mj_step(model_, d);
-                if (d->qpos[2] < 0.8 || ++steps_[static_cast<std::size_t>(i)] >= 999) {
-                    reset(i);
-                    ++resets_;
-                }
+        const mjModel* m = pool_.model();
+        pool_.for_each_world([&](int i) {
+            mjData* d = pool_.data(i);
+            for (int a = 0; a < m->nu; ++a) d->ctrl[a] = actions(dof_of_actuator_[static_cast<std::size_t>(a)], i);
+            mj_step(m, d);
+            mj_step(m, d);
+            if (d->qpos[2] < 0.8 || ++pool_.steps(i) >= 999) {
+                reset(i);
+                ++resets_;
             }
         });
     }
     [[nodiscard]] long long resets() const { return resets_.load(); }
 
 private:
-    int begin(int t) const { return static_cast<int>(static_cast<long long>(n_) * t / team_.size()); }
+    static mjModel* model(bool nv_numbers) {
+        mjModel* m = load_debian_humanoid();
+        if (nv_numbers) apply_nv_humanoid(m);
+        return m;
+    }
     void reset(int i) {
-        mjData* d = data_[static_cast<std::size_t>(i)];
-        rng& g = rngs_[static_cast<std::size_t>(i)];
-        mj_resetData(model_, d);
+        const mjModel* m = pool_.model();
+        mjData* d = pool_.data(i);
+        rng& g = pool_.rng_of(i);
+        mj_resetData(m, d);
         d->qpos[2] = 1.34;
-        for (int j = 1; j < model_->njnt; ++j) {
-            const int q = model_->jnt_qposadr[j], v = model_->jnt_dofadr[j];
-            d->qpos[q] = std::clamp(static_cast<double>(uniform(g, -0.2f, 0.2f)), model_->jnt_range[2 * j], model_->jnt_range[2 * j + 1]);
+        for (int j = 1; j < m->njnt; ++j) {
+            const int q = m->jnt_qposadr[j], v = m->jnt_dofadr[j];
+            d->qpos[q] = std::clamp(static_cast<double>(uniform(g, -0.2f, 0.2f)), m->jnt_range[2 * j], m->jnt_range[2 * j + 1]);
             d->qvel[v] = uniform(g, -0.1f, 0.1f);
         }
-        steps_[static_cast<std::size_t>(i)] = 0;
+        pool_.steps(i) = 0;
     }
 
-    int n_;
-    thread_team team_;
-    mjModel* model_ = nullptr;
-    std::vector<mjData*> data_;
-    std::vector<int> steps_;
-    std::vector<rng> rngs_;
+    mujoco_pool pool_;
     std::vector<int> dof_of_actuator_;
     std::atomic<long long> resets_{0};
 };
@@ -280,15 +236,7 @@ void run_mujoco(benchmark::State& state, bool nv_numbers) {
     }
     const int n = static_cast<int>(state.range(0));
     mujoco_humanoid sim(n, static_cast<int>(state.range(1)), nv_numbers);
-    const auto actions = random_actions(n);
-    std::size_t k = 0;
-    const double cpu0 = process_cpu_seconds();
-    for (auto _ : state) {
-        sim.step(actions[k++ % actions.size()]);
-        benchmark::ClobberMemory();
-    }
-    state.SetItemsProcessed(state.iterations() * n);
-    state.counters["per_cpu_s"] = static_cast<double>(state.iterations() * n) / (process_cpu_seconds() - cpu0);
+    time_steps(state, n, act_dim, [&](const Eigen::MatrixXf& a) { sim.step(a); });
     state.counters["steps_per_episode"] =
         sim.resets() ? static_cast<double>(state.iterations() * n) / static_cast<double>(sim.resets()) : 0.0;
 }
@@ -298,46 +246,14 @@ BENCHMARK(mujoco_humanoid_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})
 BENCHMARK(mujoco_debian_humanoid_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->UseRealTime()->Unit(benchmark::kMillisecond);
 #endif
 
-/// The console reporter, also remembering items/s per run name for the ratio line.
-class ratio_reporter : public benchmark::ConsoleReporter {
-public:
-    void ReportRuns(const std::vector<Run>& runs) override {
-        for (const auto& r : runs) {
-            if (const auto it = r.counters.find("items_per_second"); it != r.counters.end())
-                rate_[r.benchmark_name()] = it->second.value;
-            if (const auto it = r.counters.find("per_cpu_s"); it != r.counters.end())
-                cpu_rate_[r.benchmark_name()] = it->second.value;
-        }
-        ConsoleReporter::ReportRuns(runs);
-    }
-    void print_ratios() const {
-        for (int threads : {1, 2}) {
-            const std::string args = "/worlds:64/threads:" + std::to_string(threads) + "/real_time";
-            const auto b = rate_.find("humanoid_steps" + args), m = rate_.find("mujoco_humanoid_steps" + args);
-            if (b == rate_.end() || m == rate_.end()) continue;
-            const double bc = cpu_rate_.at(b->first), mc = cpu_rate_.at(m->first);
-            std::printf("humanoid, 64 worlds, %d thread%s: Bullet %.0f control steps/s, MuJoCo %.0f, Bullet / MuJoCo = %.2f; "
-                        "per CPU second: Bullet %.0f, MuJoCo %.0f, ratio %.2f\n",
-                        threads, threads > 1 ? "s" : "", b->second, m->second, b->second / m->second, bc, mc, bc / mc);
-        }
-    }
-
-private:
-    std::map<std::string, double> rate_, cpu_rate_;
-};
-
 } // namespace
 
 int main(int argc, char** argv) {
-    benchmark::Initialize(&argc, argv);
-    if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+    ratio_reporter reporter("humanoid", "humanoid_steps", "mujoco_humanoid_steps");
+    return run_benchmarks(argc, argv, reporter, [] {
 #ifdef ELEMENTAL_HAVE_MUJOCO
-    if (std::filesystem::exists(debian_humanoid)) cross_check();
-    else std::printf("%s not installed (libmujoco-samples): no MuJoCo peer\n", debian_humanoid);
+        if (std::filesystem::exists(debian_humanoid)) cross_check();
+        else std::printf("%s not installed (libmujoco-samples): no MuJoCo peer\n", debian_humanoid);
 #endif
-    ratio_reporter reporter;
-    benchmark::RunSpecifiedBenchmarks(&reporter);
-    reporter.print_ratios();
-    benchmark::Shutdown();
-    return 0;
+    });
 }

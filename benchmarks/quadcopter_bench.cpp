@@ -12,178 +12,75 @@
 // +-30 deg, thrusts += 2 a clamped to [0, 2] N), mj_step twice at 0.005 s per control step, the same
 // reset rule (more than 3 m from (0, 0, 1), below 0.3 m, or 500 steps; the same start ranges);
 // physics only. The MuJoCo hinges carry armature 0.02 (see the XML: MuJoCo's explicit spring). items_per_second = control steps
-// per wall second; per_cpu_s = control steps per CPU second of the process (the figure to read
-// when the machine is shared). The README's figures were taken on the project's 2-core VM.
-#include <elemental/sim/vec_env.hpp>
-#include <elemental/util/thread_team.hpp>
+// per wall second, per_cpu_s per CPU second (benchmarks/step_bench.hpp). The README's figures were
+// taken on the project's 2-core VM.
+#include "step_bench.hpp"
+
 #include <tasks/quadcopter/quadcopter.hpp>
-
-#include <benchmark/benchmark.h>
-
-#ifdef ELEMENTAL_HAVE_MUJOCO
-#include <mujoco/mujoco.h>
-#endif
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <ctime>
-#include <map>
-#include <stdexcept>
-#include <string>
-#include <vector>
 
 using namespace elemental;
+using namespace elemental::bench;
 
 namespace {
 
-constexpr int num_action_sets = 16;
 constexpr int act_dim = 12;
 
-double process_cpu_seconds() {
-    timespec ts{};
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
-
-std::vector<Eigen::MatrixXf> random_actions(int n) {
-    rng g(3);
-    std::vector<Eigen::MatrixXf> actions(num_action_sets, Eigen::MatrixXf(act_dim, n));
-    for (auto& a : actions)
-        for (int i = 0; i < a.size(); ++i) a.data()[i] = uniform(g, -1.0f, 1.0f);
-    return actions;
-}
-
-void quadcopter_steps(benchmark::State& state) {
-    const int n = static_cast<int>(state.range(0));
-    vec_env<tasks::quadcopter> env({}, {.num_envs = n, .threads = static_cast<int>(state.range(1)), .seed = 1});
-    env.reset();
-    const auto actions = random_actions(n);
-    std::size_t k = 0;
-    const double cpu0 = process_cpu_seconds();
-    for (auto _ : state) benchmark::DoNotOptimize(env.step(actions[k++ % actions.size()]).obs.data());
-    state.SetItemsProcessed(state.iterations() * n);
-    state.counters["per_cpu_s"] = static_cast<double>(state.iterations() * n) / (process_cpu_seconds() - cpu0);
-    state.counters["blowups"] = static_cast<double>(env.last().blowups);
-}
+void quadcopter_steps(benchmark::State& state) { vec_env_steps<tasks::quadcopter>(state); }
 BENCHMARK(quadcopter_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 
 #ifdef ELEMENTAL_HAVE_MUJOCO
-/// n mjData over one mjModel, split across a thread team like vec_env's worlds.
+/// The peer: hinge targets and thrusts integrated from the actions as the task does, two
+/// 0.005 s steps per control step, the task's reset rule and start ranges.
 class mujoco_quadcopter {
 public:
-    mujoco_quadcopter(int n, int threads) : n_(n), team_(threads) {
-        char err[1000] = "";
-        const std::string path = std::string(ELEMENTAL_SOURCE_DIR) + "/benchmarks/quadcopter_mujoco.xml";
-        model_ = mj_loadXML(path.c_str(), nullptr, err, sizeof err);
-        if (!model_) throw std::runtime_error("mj_loadXML(" + path + "): " + err);
-        data_.resize(static_cast<std::size_t>(n));
-        steps_.assign(static_cast<std::size_t>(n), 0);
-        rngs_.reserve(static_cast<std::size_t>(n));
-        for (int i = 0; i < n; ++i) rngs_.emplace_back(derive_seed(1, static_cast<std::uint64_t>(i)));
-        team_.run([this](int t) {
-            for (int i = begin(t); i < begin(t + 1); ++i) {
-                data_[static_cast<std::size_t>(i)] = mj_makeData(model_);
-                reset(i);
-            }
-        });
+    mujoco_quadcopter(int n, int threads) : pool_("quadcopter_mujoco.xml", n, threads) {
+        pool_.for_each_world([this](int i) { reset(i); });
     }
-    ~mujoco_quadcopter() {
-        for (auto* d : data_) mj_deleteData(d);
-        mj_deleteModel(model_);
-    }
-    mujoco_quadcopter(const mujoco_quadcopter&) = delete;
-    mujoco_quadcopter& operator=(const mujoco_quadcopter&) = delete;
 
     void step(const Eigen::MatrixXf& actions) {
-        team_.run([&](int t) {
+        const mjModel* m = pool_.model();
+        pool_.for_each_world([&](int i) {
             const double limit = 30 * M_PI / 180;
-            for (int i = begin(t); i < begin(t + 1); ++i) {
-                mjData* d = data_[static_cast<std::size_t>(i)];
-                for (int j = 0; j < 8; ++j) d->ctrl[j] = std::clamp(d->ctrl[j] + 0.08 * M_PI * actions(j, i), -limit, limit);
-                for (int k = 0; k < 4; ++k) d->ctrl[8 + k] = std::clamp(d->ctrl[8 + k] + 2.0 * actions(8 + k, i), 0.0, 2.0);
-                mj_step(model_, d);
-                mj_step(model_, d);
-                const double x = d->qpos[0], y = d->qpos[1], z = d->qpos[2];
-                const double dist = std::sqrt(x * x + y * y + (z - 1) * (z - 1));
-                if (dist > 3.0 || z < 0.3 || ++steps_[static_cast<std::size_t>(i)] >= 499) reset(i);
-            }
+            mjData* d = pool_.data(i);
+            for (int j = 0; j < 8; ++j) d->ctrl[j] = std::clamp(d->ctrl[j] + 0.08 * M_PI * actions(j, i), -limit, limit);
+            for (int k = 0; k < 4; ++k) d->ctrl[8 + k] = std::clamp(d->ctrl[8 + k] + 2.0 * actions(8 + k, i), 0.0, 2.0);
+            mj_step(m, d);
+            mj_step(m, d);
+            const double x = d->qpos[0], y = d->qpos[1], z = d->qpos[2];
+            const double dist = std::sqrt(x * x + y * y + (z - 1) * (z - 1));
+            if (dist > 3.0 || z < 0.3 || ++pool_.steps(i) >= 499) reset(i);
         });
     }
 
 private:
-    int begin(int t) const { return static_cast<int>(static_cast<long long>(n_) * t / team_.size()); }
     void reset(int i) {
-        mjData* d = data_[static_cast<std::size_t>(i)];
-        mj_resetData(model_, d);
-        rng& g = rngs_[static_cast<std::size_t>(i)];
+        mjData* d = pool_.data(i);
+        mj_resetData(pool_.model(), d);
+        rng& g = pool_.rng_of(i);
         d->qpos[0] = uniform(g, -1.5f, 1.5f);
         d->qpos[1] = uniform(g, -1.5f, 1.5f);
         d->qpos[2] = 1.0 + uniform(g, -0.2f, 1.5f);
         for (int j = 0; j < 8; ++j) d->ctrl[j] = d->qpos[7 + j] = uniform(g, -0.2f, 0.2f);
-        steps_[static_cast<std::size_t>(i)] = 0;
+        pool_.steps(i) = 0;
     }
 
-    int n_;
-    thread_team team_;
-    mjModel* model_ = nullptr;
-    std::vector<mjData*> data_;
-    std::vector<int> steps_;
-    std::vector<rng> rngs_;
+    mujoco_pool pool_;
 };
 
 void mujoco_quadcopter_steps(benchmark::State& state) {
     const int n = static_cast<int>(state.range(0));
     mujoco_quadcopter sim(n, static_cast<int>(state.range(1)));
-    const auto actions = random_actions(n);
-    std::size_t k = 0;
-    const double cpu0 = process_cpu_seconds();
-    for (auto _ : state) {
-        sim.step(actions[k++ % actions.size()]);
-        benchmark::ClobberMemory();
-    }
-    state.SetItemsProcessed(state.iterations() * n);
-    state.counters["per_cpu_s"] = static_cast<double>(state.iterations() * n) / (process_cpu_seconds() - cpu0);
+    time_steps(state, n, act_dim, [&](const Eigen::MatrixXf& a) { sim.step(a); });
 }
 BENCHMARK(mujoco_quadcopter_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 #endif
 
-/// The console reporter, also remembering items/s per run name for the ratio line.
-class ratio_reporter : public benchmark::ConsoleReporter {
-public:
-    void ReportRuns(const std::vector<Run>& runs) override {
-        for (const auto& r : runs) {
-            if (const auto it = r.counters.find("items_per_second"); it != r.counters.end())
-                rate_[r.benchmark_name()] = it->second.value;
-            if (const auto it = r.counters.find("per_cpu_s"); it != r.counters.end())
-                cpu_rate_[r.benchmark_name()] = it->second.value;
-        }
-        ConsoleReporter::ReportRuns(runs);
-    }
-    void print_ratios() const {
-        for (int threads : {1, 2}) {
-            const std::string args = "/worlds:64/threads:" + std::to_string(threads) + "/real_time";
-            const auto b = rate_.find("quadcopter_steps" + args), m = rate_.find("mujoco_quadcopter_steps" + args);
-            if (b == rate_.end() || m == rate_.end()) continue;
-            const double bc = cpu_rate_.at(b->first), mc = cpu_rate_.at(m->first);
-            std::printf("quadcopter, 64 worlds, %d thread%s: Bullet %.0f control steps/s, MuJoCo %.0f, Bullet / MuJoCo = "
-                        "%.2f; per CPU second: Bullet %.0f, MuJoCo %.0f, ratio %.2f\n",
-                        threads, threads > 1 ? "s" : "", b->second, m->second, b->second / m->second, bc, mc, bc / mc);
-        }
-    }
-
-private:
-    std::map<std::string, double> rate_, cpu_rate_;
-};
-
 } // namespace
 
 int main(int argc, char** argv) {
-    benchmark::Initialize(&argc, argv);
-    if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-    ratio_reporter reporter;
-    benchmark::RunSpecifiedBenchmarks(&reporter);
-    reporter.print_ratios();
-    benchmark::Shutdown();
-    return 0;
+    ratio_reporter reporter("quadcopter", "quadcopter_steps", "mujoco_quadcopter_steps");
+    return run_benchmarks(argc, argv, reporter);
 }
