@@ -7,7 +7,7 @@
 //   global gradient-norm clipping and Adam on all parameters. Reported as ns per sample
 //   ("per_sample"). Cases: obs 60 -> act 8 (the size of the Ant task, the figure DESIGN.md compares
 //   with PyTorch 1.13 + OpenBLAS: 503 ns, and a hand-written Eigen probe: 474 ns) and Cartpole's
-//   4 -> 1.
+//   4 -> 1. elu:0 is ReLU (our default), elu:1 the ELU every task's config names (rl_games').
 // - BM_ppo_loss/<obs>/<act>: the same without clipping and Adam (forward, loss, backward).
 // - BM_ppo_act_single/<obs>/<act>: `ppo::act` on one observation (normalisation, actor forward,
 //   clamp), ns per observation; the inference a controller or a demo rollout does per step.
@@ -48,7 +48,8 @@ struct fixture {
     Eigen::MatrixXf obs, actions, mu;
     Eigen::VectorXf nlp, adv, ret, val, old_log_std;
 
-    fixture(int obs_dim, int act_dim, int m) : agent(obs_dim, act_dim, config(), 7) {
+    fixture(int obs_dim, int act_dim, int m, activation act = activation::relu)
+        : agent(obs_dim, act_dim, config(act), 7) {
         rng g(derive_seed(7, 99));
         obs.resize(obs_dim, m);
         for (Eigen::Index i = 0; i < obs.size(); ++i) obs.data()[i] = normal(g);
@@ -77,8 +78,9 @@ struct fixture {
         }
         old_log_std = agent.log_std();
     }
-    static ppo_config config() {
+    static ppo_config config(activation act) {
         ppo_config c;
+        c.act = act;
         c.learning_rate = 1e-5f; // keep the policy near the data over millions of steps
         return c;
     }
@@ -102,9 +104,11 @@ void per_sample(benchmark::State& state, int n) {
     state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()) * n);
 }
 
+activation act_arg(benchmark::State& state) { return state.range(2) != 0 ? activation::elu : activation::relu; }
+
 void BM_ppo_update(benchmark::State& state) {
     Eigen::setNbThreads(1);
-    fixture f(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)), batch);
+    fixture f(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)), batch, act_arg(state));
     const auto mb = f.minibatch();
     f.agent.update_minibatch(mb); // first touch of the workspaces
     const long faults = minor_faults();
@@ -118,7 +122,7 @@ void BM_ppo_update(benchmark::State& state) {
 
 void BM_ppo_loss(benchmark::State& state) {
     Eigen::setNbThreads(1);
-    fixture f(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)), batch);
+    fixture f(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)), batch, act_arg(state));
     const auto mb = f.minibatch();
     for (auto _ : state) {
         auto l = f.agent.loss_and_gradients(mb);
@@ -170,8 +174,8 @@ void BM_ppo_cartpole_epoch(benchmark::State& state) {
 
 } // namespace
 
-BENCHMARK(BM_ppo_update)->ArgNames({"obs", "act"})->Args({60, 8})->Args({4, 1});
-BENCHMARK(BM_ppo_loss)->ArgNames({"obs", "act"})->Args({60, 8})->Args({4, 1});
+BENCHMARK(BM_ppo_update)->ArgNames({"obs", "act", "elu"})->Args({60, 8, 0})->Args({60, 8, 1})->Args({4, 1, 0})->Args({4, 1, 1});
+BENCHMARK(BM_ppo_loss)->ArgNames({"obs", "act", "elu"})->Args({60, 8, 0})->Args({60, 8, 1})->Args({4, 1, 0})->Args({4, 1, 1});
 BENCHMARK(BM_ppo_act_single)->ArgNames({"obs", "act"})->Args({60, 8})->Args({4, 1});
 BENCHMARK(BM_ppo_act_batch)->ArgNames({"obs", "act"})->Args({60, 8})->Args({4, 1});
 BENCHMARK(BM_ppo_cartpole_epoch)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMillisecond);

@@ -3,7 +3,8 @@
 single-observation inference, on ONE thread (torch.set_num_threads(1)), so the two can be read
 side by side.
 
-Update (batch 4096): actor obs -> 32 -> 32 -> act (ReLU) and critic obs -> 32 -> 32 -> 1 forward,
+Update (batch 4096): actor obs -> 32 -> 32 -> act (ReLU, then ELU as the tasks' configs have it) and
+critic obs -> 32 -> 32 -> 1 forward,
 the loss rl_games' a2c_continuous computes (clipped surrogate, clipped value loss x 0.5 x
 critic_coef, entropy, bounds loss), backward, clip_grad_norm_(1.0), Adam step. Inference: the
 actor on one observation under no_grad, clamped to [-1, 1] (the observation normalisation
@@ -26,20 +27,20 @@ import torch  # noqa: E402
 import torch.nn as nn
 
 
-def mlp(inp, hidden, out):
+def mlp(inp, hidden, out, act=nn.ReLU):
     layers, d = [], inp
     for h in hidden:
-        layers += [nn.Linear(d, h), nn.ReLU()]
+        layers += [nn.Linear(d, h), act()]
         d = h
     layers.append(nn.Linear(d, out))
     return nn.Sequential(*layers)
 
 
 class Policy(nn.Module):
-    def __init__(self, obs, act, hidden=(32, 32)):
+    def __init__(self, obs, act, hidden=(32, 32), activation=nn.ReLU):
         super().__init__()
-        self.actor = mlp(obs, hidden, act)
-        self.critic = mlp(obs, hidden, 1)
+        self.actor = mlp(obs, hidden, act, activation)
+        self.critic = mlp(obs, hidden, 1, activation)
         self.log_std = nn.Parameter(torch.zeros(act))
 
 
@@ -88,8 +89,8 @@ def main():
     torch.set_num_interop_threads(1)
     torch.manual_seed(7)
     print(f"PyTorch {torch.__version__}, 1 thread, batch {args.batch}")
-    for obs_dim, act_dim in ((60, 8), (4, 1)):
-        model = Policy(obs_dim, act_dim)
+    for obs_dim, act_dim, elu in ((60, 8, 0), (60, 8, 1), (4, 1, 0), (4, 1, 1)):
+        model = Policy(obs_dim, act_dim, activation=nn.ELU if elu else nn.ReLU)
         opt = torch.optim.Adam(model.parameters(), lr=1e-5, eps=1e-8)
         m = args.batch
         obs = torch.randn(m, obs_dim)
@@ -109,7 +110,7 @@ def main():
                 return model.actor(one).clamp(-1, 1)
 
         t_infer = timed(infer, args.seconds)
-        print(f"obs {obs_dim:3d} -> [32, 32] -> act {act_dim}: update {t_update / m * 1e9:7.1f} ns/sample   "
+        print(f"obs {obs_dim:3d} -> [32, 32] {'ELU ' if elu else 'ReLU'} -> act {act_dim}: update {t_update / m * 1e9:7.1f} ns/sample   "
               f"inference {t_infer * 1e6:6.2f} us/observation")
 
 

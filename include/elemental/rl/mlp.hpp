@@ -213,13 +213,27 @@ public:
             if (l == 0) y.noalias() = weight(0) * x;
             else y.noalias() = weight(l) * ws.hidden[static_cast<std::size_t>(l - 1)].leftCols(n);
             if (last) {
-                y.colwise() += bias(l);
+                const auto b = bias(l);
+                if (b.size() == 1) y.array() += b[0]; // a value head
+                else
+                    for (Eigen::Index j = 0; j < n; ++j) y.col(j) += b;
                 break;
             }
+            // Column by column: `y.colwise() + b` (a Replicate of dynamic size) has no packet path
+            // in Eigen 3.4, so the whole expression would run scalar: libm's expm1f was 37% of the
+            // main job's time (perf, 2026-12-17). A column plus a vector is packet-accessible, and
+            // is exactly what forward_one evaluates.
+            const auto b = bias(l);
             switch (act_) {
-            case activation::relu: y = (y.colwise() + bias(l)).cwiseMax(0.0f); break;
-            case activation::elu: y = (y.colwise() + bias(l)).unaryExpr(rl_detail::elu_forward_op{}); break;
-            case activation::tanh: y = (y.colwise() + bias(l)).array().tanh().matrix(); break;
+            case activation::relu:
+                for (Eigen::Index j = 0; j < n; ++j) y.col(j) = (y.col(j) + b).cwiseMax(0.0f);
+                break;
+            case activation::elu:
+                for (Eigen::Index j = 0; j < n; ++j) y.col(j) = (y.col(j) + b).unaryExpr(rl_detail::elu_forward_op{});
+                break;
+            case activation::tanh:
+                for (Eigen::Index j = 0; j < n; ++j) y.col(j) = (y.col(j) + b).array().tanh().matrix();
+                break;
             }
         }
     }

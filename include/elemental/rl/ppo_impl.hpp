@@ -183,7 +183,8 @@ inline ppo_loss ppo::loss_and_gradients(const ppo_minibatch& mb) {
     inv_sigma_ = sigma_.inverse();
     inv_2var_old_ = 0.5f * (-2.0f * mb.old_log_std.array()).exp();
     auto z = z_.leftCols(M);
-    z = ((mb.actions - mu).array().colwise() * inv_sigma_).matrix();
+    // Broadcasts as diagonal products: Eigen 3.4 vectorises those, not colwise() (mlp.hpp).
+    z.noalias() = inv_sigma_.matrix().asDiagonal() * (mb.actions - mu);
     // -log pi(a|s) = 0.5 |z|^2 + sum log_std + 0.5 k log(2 pi); ratio = pi / pi_old.
     const float log_norm = log_std_.sum() + 0.5f * static_cast<float>(act_dim_) * rl_detail::log_2pi;
     ratio_.head(M) =
@@ -227,14 +228,13 @@ inline ppo_loss ppo::loss_and_gradients(const ppo_minibatch& mb) {
     // d(actor loss)/d mu = coef * z / sigma; bounds loss sum(max(mu - 1.1, 0)^2 + min(mu + 1.1, 0)^2).
     auto d_mu = d_mu_.leftCols(M);
     const float b_scale = 2.0f * cfg_.bounds_loss_coef * inv_m;
-    d_mu = ((z.array().colwise() * inv_sigma_).rowwise() * coef_.head(M).transpose().array() +
-            b_scale * ((mu.array() - 1.1f).cwiseMax(0.0f) + (mu.array() + 1.1f).cwiseMin(0.0f)))
-               .matrix();
+    d_mu = inv_sigma_.matrix().asDiagonal() * z * coef_.head(M).matrix().asDiagonal() +
+           b_scale * ((mu.array() - 1.1f).cwiseMax(0.0f) + (mu.array() + 1.1f).cwiseMin(0.0f)).matrix();
     const double bounds =
         ((mu.array() - 1.1f).cwiseMax(0.0f).square() + (mu.array() + 1.1f).cwiseMin(0.0f).square()).sum() * inv_m;
     // KL(current || rollout policy) = sum log(s_old / s) + (s^2 + (mu - mu_old)^2) / (2 s_old^2) - 1/2,
     // as rl_games' policy_kl.
-    const double kl = ((mb.old_mu - mu).array().square().colwise() * inv_2var_old_).sum() * inv_m +
+    const double kl = (inv_2var_old_.matrix().asDiagonal() * (mb.old_mu - mu).cwiseAbs2()).sum() * inv_m +
                       (mb.old_log_std.array() - log_std_.array() + sigma_.square() * inv_2var_old_ - 0.5f).sum();
     // d/d log_std_j = sum_i A_i r_i / M (1 - z_ij^2) - entropy_coef; z is squared in place (last use).
     z = z.cwiseAbs2();

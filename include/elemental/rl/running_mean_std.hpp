@@ -80,16 +80,16 @@ public:
     template <class In, class Out>
     void normalize(const Eigen::MatrixBase<In>& x, const Eigen::MatrixBase<Out>& out_) const {
         auto& out = const_cast<Eigen::MatrixBase<Out>&>(out_);
-        if (x.cols() == 1) // one observation: a vector expression, no broadcast
-            out.col(0) = ((x.col(0) - mean_f_).array() * inv_std_f_.array()).cwiseMax(-clip_).cwiseMin(clip_).matrix();
-        else
-            out = ((x.colwise() - mean_f_).array().colwise() * inv_std_f_.array()).cwiseMax(-clip_).cwiseMin(clip_).matrix();
+        // Column by column: a colwise() broadcast has no packet path in Eigen 3.4 (mlp.hpp).
+        for (Eigen::Index j = 0; j < x.cols(); ++j)
+            out.col(j) = ((x.col(j) - mean_f_).array() * inv_std_f_.array()).cwiseMax(-clip_).cwiseMin(clip_).matrix();
     }
     /// out = clamp(x, -clip, clip) * sqrt(var + eps) + mean, the inverse of `normalize`.
     template <class In, class Out>
     void denormalize(const Eigen::MatrixBase<In>& x, const Eigen::MatrixBase<Out>& out_) const {
         auto& out = const_cast<Eigen::MatrixBase<Out>&>(out_);
-        out = ((x.array().cwiseMax(-clip_).cwiseMin(clip_).colwise() * std_f_.array()).matrix().colwise() + mean_f_);
+        for (Eigen::Index j = 0; j < x.cols(); ++j)
+            out.col(j) = (x.col(j).array().cwiseMax(-clip_).cwiseMin(clip_) * std_f_.array()).matrix() + mean_f_;
     }
     /// Scalar versions for a 1-dimensional signal (values).
     [[nodiscard]] float normalize1(float x) const noexcept {
