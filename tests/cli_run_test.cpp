@@ -1,6 +1,7 @@
 // `elemental run` end to end through the real command: kill -9 in the middle of a run, then
-// --resume gives the same summary as an uninterrupted run with the same seed; bad input gets
-// one clear line and a non-zero exit.
+// --resume gives the same summary as an uninterrupted run with the same seed; candidates trained
+// side by side (--candidate-threads) write what one at a time writes; bad input gets one clear
+// line and a non-zero exit.
 #include <elemental/util/atomic_file.hpp>
 #include <elemental/util/config.hpp>
 #include <tasks/all.hpp>
@@ -65,6 +66,52 @@ TEST_CASE("kill -9 in the middle, then --resume: the same summary as an uninterr
     CHECK(sa == sb);
     // No temporary file left behind by the atomic writes.
     for (const auto& e : fs::recursive_directory_iterator(b)) CHECK(e.path().string().find(".tmp.") == std::string::npos);
+    ::unsetenv("XDG_CACHE_HOME");
+    fs::remove_all(dir);
+}
+
+TEST_CASE("--candidate-threads 3: every candidate's files are those of one at a time, collected in sample order") {
+    REQUIRE_MESSAGE(!cli.empty(), "the elemental command is built with the tests");
+    const auto dir = scratch("candidate_threads");
+    ::setenv("XDG_CACHE_HOME", (dir / "cache").c_str(), 1);
+    const fs::path a = dir / "one", b = dir / "three";
+    auto args = [](const fs::path& out, const char* threads) {
+        return std::vector<std::string>{cli, "run", "--task", "cartpole", "--iterations", "2", "--samples", "3",
+                                        "--irl-iterations", "2", "--policy-epochs", "6", "--seed", "9",
+                                        "--candidate-threads", threads, "--out", out.string()};
+    };
+    REQUIRE(wait_exit(spawn(args(a, "1"), dir / "one.log")) == 0);
+    REQUIRE(wait_exit(spawn(args(b, "3"), dir / "three.log")) == 0);
+    int compared = 0;
+    for (const auto& e : fs::recursive_directory_iterator(a)) {
+        if (!e.is_regular_file()) continue;
+        const fs::path rel = fs::relative(e.path(), a);
+        const std::string name = rel.filename().string();
+        // Wall times differ by nature; the config records the thread count itself.
+        if (name == "timing.json" || name == "wall.json" || rel == "config.json") continue;
+        INFO(rel.string());
+        REQUIRE(fs::exists(b / rel));
+        if (name == "summary.json" && rel.parent_path().empty()) {
+            json sa = elemental::read_json_file(e.path()), sb = elemental::read_json_file(b / rel);
+            CHECK(sb["config"]["candidate_threads"] == 3);
+            for (json* s : {&sa, &sb}) {
+                s->erase("wall_seconds");
+                (*s)["config"].erase("candidate_threads");
+            }
+            CHECK(sa == sb);
+        } else {
+            CHECK(elemental::read_file(e.path()) == elemental::read_file(b / rel));
+        }
+        ++compared;
+    }
+    CHECK(compared > 30);
+    CHECK(fs::exists(b / "iter_1/sample_2/policy.json"));
+    // Lines of progress in sample order, each candidate's IRL lines after its own heading.
+    const std::string log = elemental::read_file(dir / "three.log");
+    const auto at = [&](const std::string& what) { return log.find(what); };
+    CHECK(at("[iter_0/sample_0] building features") < at("[iter_0/sample_2] building features"));
+    CHECK(at("[iter_0/sample_2] building features") < at("  IRL step 0 of 2"));
+    CHECK(at("[iter_1] reflecting") < at("[iter_1/sample_0] building features"));
     ::unsetenv("XDG_CACHE_HOME");
     fs::remove_all(dir);
 }

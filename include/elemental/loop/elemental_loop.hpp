@@ -28,8 +28,13 @@
 
 #include <Eigen/Core>
 
+#include <atomic>
 #include <chrono>
+#include <exception>
 #include <functional>
+#include <map>
+#include <mutex>
+#include <thread>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -54,6 +59,7 @@ struct loop_config {
     int train_envs = 512;
     int eval_envs = 32;
     int threads = 2;
+    int candidate_threads = 1;            ///< candidates of an iteration trained side by side (results unchanged)
     int feedback_steps = 100;             ///< Box 2: means over the policy's last steps of training
     bool reflection = true;               ///< false: the no-self-reflection ablation (see reflector.hpp)
     std::uint64_t seed = 42;
@@ -88,6 +94,10 @@ struct loop_config {
             number_field<C>("train_envs", &C::train_envs, 1, 65536, "Training worlds per candidate"),
             number_field<C>("eval_envs", &C::eval_envs, 1, 65536, "Evaluation worlds per candidate"),
             number_field<C>("threads", &C::threads, 1, 256, "Environment threads", "threads"),
+            number_field<C>("candidate_threads", &C::candidate_threads, 1, 64,
+                            "Candidates of an iteration trained side by side (each with its own environment threads); "
+                            "the results are those of one at a time",
+                            "candidate-threads"),
             number_field<C>("feedback_steps", &C::feedback_steps, 1, 100000, "Box 2: steps of training the policy means cover"),
             bool_field<C>("reflection", &C::reflection, "Ablation: draft afresh instead of self-reflecting", "no-reflection", true),
             number_field<C, std::uint64_t>("seed", &C::seed, 0, ~0ull, "Seed of the run"),
@@ -213,7 +223,8 @@ public:
                 if (hooks_.on_candidate) hooks_.on_candidate(c);
                 return c;
             },
-            [this](const candidate_result& a, const candidate_result& b) { return selection_.better(a, b); }, hooks_.human_note);
+            [this](const candidate_result& a, const candidate_result& b) { return selection_.better(a, b); }, hooks_.human_note,
+            [this](int it, const std::vector<std::string>& rs) { prepare(it, rs); });
         if (r.best)
             for (const char* f : {"policy.json", "policy.png"})
                 if (dir_.exists(r.best->dir + "/" + f)) dir_.write(f, dir_.read(r.best->dir + "/" + f));
@@ -222,8 +233,15 @@ public:
 
 private:
     void log(const std::string& line) {
-        if (hooks_.log) hooks_.log(line);
+        if (std::vector<std::string>* held = held_lines()) held->push_back(line);
+        else if (hooks_.log) hooks_.log(line);
         else std::cerr << line << std::endl;
+    }
+    /// Where this thread's lines go instead, while it trains a candidate side by side with
+    /// others: they are printed in sample order once the candidate is collected.
+    static std::vector<std::string>*& held_lines() {
+        static thread_local std::vector<std::string>* held = nullptr;
+        return held;
     }
     log_fn logger() {
         return [this](const std::string& line) { log(line); };
@@ -236,19 +254,47 @@ private:
                            "[" + unit_name(it) + "] reflecting on the best candidate");
     }
 
-    /// One candidate: build, IRL, evaluate, feedback. Skipped (loaded) when already completed.
+    /// A candidate computed ahead by `prepare`, waiting for `candidate` to collect it.
+    struct prepared_candidate {
+        std::optional<FeatureFn> phi;
+        candidate_result res;
+        std::vector<std::string> lines; ///< its lines of progress while it trained
+        std::chrono::steady_clock::time_point t0, t1;
+        std::exception_ptr failure;     ///< anything but a fault of the model's code, rethrown when collected
+    };
+
+    /// One candidate: build, IRL, evaluate, feedback. Skipped (loaded) when already completed;
+    /// collected when `prepare` computed it.
     candidate_result candidate(int it, int s, const std::string& reply) {
         const std::string cdir = unit_name(it, s);
         if (dir_.exists(cdir + "/result.json")) {
             log("[" + cdir + "] done before, loaded");
             return candidate_result::from_json(dir_.read_json(cdir + "/result.json"));
         }
-        log("[" + cdir + "] building features");
+        if (auto p = prepared_.find(s); prepared_it_ == it && p != prepared_.end()) {
+            prepared_candidate c = std::move(p->second);
+            prepared_.erase(p);
+            for (const auto& line : c.lines) log(line);
+            if (c.failure) std::rethrow_exception(c.failure);
+            if (c.phi) finish_candidate(cdir, c.res, c.t0, c.t1);
+            return c.res;
+        }
         const auto t0 = std::chrono::steady_clock::now();
+        candidate_result res;
+        std::optional<FeatureFn> phi = build_candidate(it, s, reply, res);
+        if (!phi) return res;
+        train_candidate(*phi, it, s, cdir, res);
+        finish_candidate(cdir, res, t0, std::chrono::steady_clock::now());
+        return res;
+    }
+
+    /// Builds the reply into features with repairs; not usable: records the result and gives nothing.
+    std::optional<FeatureFn> build_candidate(int it, int s, const std::string& reply, candidate_result& res) {
+        const std::string cdir = unit_name(it, s);
+        log("[" + cdir + "] building features");
         auto b = build_with_repairs<FeatureFn>(dir_, parts_.reflector, in_.context, parts_.build, cfg_.max_repairs, cdir, reply,
                                                logger());
         dir_.write(cdir + "/reply.txt", b.final_reply);
-        candidate_result res;
         res.iteration = it;
         res.sample = s;
         res.dir = cdir;
@@ -258,10 +304,14 @@ private:
         if (!b.built) {
             dir_.write(cdir + "/feedback.txt", "");
             dir_.write_json(cdir + "/result.json", res.to_json());
-            return res;
+            return std::nullopt;
         }
-        FeatureFn& phi = *b.built;
-        res.features = phi.names();
+        res.features = b.built->names();
+        return std::move(b.built);
+    }
+
+    /// IRL, evaluation and feedback of a built candidate.
+    void train_candidate(FeatureFn& phi, int it, int s, const std::string& cdir, candidate_result& res) {
         try {
             irl_candidate(phi, it, s, cdir, res);
         } catch (const error& e) {
@@ -272,11 +322,57 @@ private:
             log(std::string("  failed at run time: ") + e.what());
             dir_.write(cdir + "/feedback.txt", runtime_failure_feedback(e.what()));
         }
+    }
+
+    void finish_candidate(const std::string& cdir, const candidate_result& res, std::chrono::steady_clock::time_point t0,
+                          std::chrono::steady_clock::time_point t1) {
         // Timing lives beside the result, not in it: a resumed run's summary equals an uninterrupted one's.
-        dir_.write_json(cdir + "/timing.json",
-                        {{"wall_seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}});
+        dir_.write_json(cdir + "/timing.json", {{"wall_seconds", std::chrono::duration<double>(t1 - t0).count()}});
         dir_.write_json(cdir + "/result.json", res.to_json());
-        return res;
+    }
+
+    /// With candidate_threads > 1: builds the iteration's candidates in sample order (the model is
+    /// asked for repairs one at a time, as without), then trains the built ones side by side.
+    /// Each has its own seeds, environments, optimiser and feature worker, so its result is the
+    /// one it would have alone; `candidate` collects them in sample order.
+    void prepare(int it, const std::vector<std::string>& rs) {
+        prepared_.clear();
+        prepared_it_ = it;
+        if (cfg_.candidate_threads <= 1) return;
+        std::vector<int> todo;
+        for (int s = 0; s < static_cast<int>(rs.size()); ++s) {
+            if (dir_.exists(unit_name(it, s) + "/result.json")) continue;
+            prepared_candidate& c = prepared_[s];
+            c.t0 = std::chrono::steady_clock::now();
+            try {
+                c.phi = build_candidate(it, s, rs[static_cast<std::size_t>(s)], c.res);
+            } catch (...) {
+                // E.g. the cost cap reached in a repair: the candidates before it are still trained,
+                // and collecting this one throws, as one at a time would.
+                c.failure = std::current_exception();
+                break;
+            }
+            if (c.phi) todo.push_back(s);
+        }
+        std::atomic<std::size_t> next{0};
+        const auto work = [&] {
+            for (std::size_t i; (i = next.fetch_add(1)) < todo.size();) {
+                prepared_candidate& c = prepared_.at(todo[i]);
+                held_lines() = &c.lines;
+                try {
+                    train_candidate(*c.phi, it, todo[i], unit_name(it, todo[i]), c.res);
+                } catch (...) {
+                    c.failure = std::current_exception();
+                }
+                c.t1 = std::chrono::steady_clock::now();
+                held_lines() = nullptr;
+            }
+        };
+        std::vector<std::thread> team;
+        const auto n = std::min<std::size_t>(static_cast<std::size_t>(cfg_.candidate_threads), todo.size());
+        for (std::size_t t = 1; t < n; ++t) team.emplace_back(work);
+        work();
+        for (auto& t : team) t.join();
     }
 
     void irl_candidate(FeatureFn& phi, int it, int s, const std::string& cdir, candidate_result& res) {
@@ -391,7 +487,11 @@ private:
         }
         dir_.write(cdir + "/feedback.txt", format_feedback(parts_.reflector.prompts(), fb));
         if constexpr (requires { opt.to_json(); }) dir_.write_json(cdir + "/policy.json", opt.to_json());
-        if (hooks_.render_policy) dir_.write(cdir + "/policy.png", hooks_.render_policy(act));
+        if (hooks_.render_policy) {
+            // One picture at a time: candidates trained side by side share the renderer.
+            const std::lock_guard<std::mutex> lock(*render_mu_);
+            dir_.write(cdir + "/policy.png", hooks_.render_policy(act));
+        }
 
         res.weights = theta;
         res.demo_feature_means = demo_means;
@@ -422,6 +522,9 @@ private:
     loop_callbacks hooks_;
     selection_rule selection_;
     Eigen::VectorXd demo_obs_mean_, demo_obs_sd_;
+    std::map<int, prepared_candidate> prepared_; ///< by sample, of iteration prepared_it_
+    int prepared_it_ = -1;
+    std::shared_ptr<std::mutex> render_mu_ = std::make_shared<std::mutex>();
 };
 
 /// The name DESIGN.md uses.

@@ -186,6 +186,11 @@ struct unit_scope_reached : std::exception {
     [[nodiscard]] const char* what() const noexcept override { return "the job's unit is recorded"; }
 };
 
+/// Called once per iteration, after its replies and before its candidates, with the replies: a
+/// loop may compute the candidates ahead, side by side, and hand the results to `candidate`
+/// (elemental_loop's `candidate_threads`). Not called in a job's unit scope.
+using prepare_fn = std::function<void(int it, const std::vector<std::string>& replies)>;
+
 /// Runs the protocol: `replies(it, best_reply, best_feedback, note)` gives the iteration's
 /// replies (`note`: a person's note on the reflection, "" when none; loop/human_note.hpp),
 /// `candidate(it, s, reply)` one candidate's result, `better(a, b)` the selection; each
@@ -194,7 +199,7 @@ struct unit_scope_reached : std::exception {
 /// notes. Honours `unit_scope::current()`.
 template <class Replies, class Candidate, class Better>
 protocol_result run_iterations(const run_dir& dir, int iterations, int samples, Replies&& replies, Candidate&& candidate,
-                               Better&& better, const note_provider& notes = {}) {
+                               Better&& better, const note_provider& notes = {}, const prepare_fn& prepare = {}) {
     constexpr bool takes_note =
         std::is_invocable_v<Replies&, int, const std::string&, const std::string&, const std::string&>;
     protocol_result out;
@@ -217,6 +222,7 @@ protocol_result run_iterations(const run_dir& dir, int iterations, int samples, 
             }
         }();
         if (scope.is_replies(it)) throw unit_scope_reached{};
+        if (prepare && !scope.active()) prepare(it, rs);
         iteration_result ir;
         ir.iteration = it;
         ir.note = note;
