@@ -27,6 +27,31 @@ namespace {
 void ant_steps(benchmark::State& state) { vec_env_steps<tasks::ant>(state); }
 BENCHMARK(ant_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 
+/// The solver study (#20): `ant_solver/worlds:64/threads:1/iterations:N/residual:K`, Bullet's
+/// Gauss-Seidel iterations per physics step (the task's default 10) and its residual threshold
+/// (K = 0: off, Bullet's default; else 10^-K), the rest as ant_steps. Their effect on the expert
+/// is measured with `elemental eval` (README, "Performance"). A fixed 400 control steps per run, so
+/// that `valgrind --tool=callgrind` counts the same work in every case (this VM's timings drift by
+/// a third within minutes; instruction counts do not).
+void ant_solver(benchmark::State& state) {
+    tasks::ant_config cfg;
+    cfg.physics.solver_iterations = static_cast<int>(state.range(2));
+    cfg.physics.residual_threshold = state.range(3) == 0 ? 0.0 : std::pow(10.0, -static_cast<double>(state.range(3)));
+    vec_env_steps<tasks::ant>(state, cfg);
+}
+BENCHMARK(ant_solver)
+    ->ArgNames({"worlds", "threads", "iterations", "residual"})
+    ->Args({64, 1, 4, 0})
+    ->Args({64, 1, 6, 0})
+    ->Args({64, 1, 10, 0})
+    ->Args({64, 1, 20, 0})
+    ->Args({64, 1, 10, 6})
+    ->Args({64, 1, 20, 6})
+    ->Args({64, 1, 20, 4})
+    ->Iterations(400)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
 #ifdef ELEMENTAL_HAVE_MUJOCO
 /// The peer: the actions as motor controls, two 1/120 s steps per control step, a reset when the
 /// torso drops below 0.31 m or after 1000 steps.

@@ -23,8 +23,14 @@ public:
         }
     };
     static task_spec make_spec(const config&) {
-        task_spec s{.name = "point_mass", .description = "to move the puck to the goal and stop there", .obs_dim = 6,
-                    .act_dim = 2, .max_episode_length = 100, .control_dt = 1.0 / 30.0, .substeps = 2};
+        task_spec s;
+        s.name = "point_mass";
+        s.description = "to move the puck to the goal and stop there";
+        s.obs_dim = 6;
+        s.act_dim = 2;
+        s.max_episode_length = 100;
+        s.control_dt = 1.0 / 30.0;
+        s.substeps = 2;
         s.layout = {{"position", 0, 2, "puck x, y (m)"}, {"velocity", 2, 4, "puck velocity x, y (m/s)"},
                     {"to_goal", 4, 6, "goal minus position, x and y (m)"}};
         s.success = success_kind::mean_per_step;
@@ -84,8 +90,10 @@ int main(int argc, char** argv) try {
         a = (2.0f * o.bottomRows(2) - 0.8f * o.middleRows(2, 2)).cwiseMax(-1.0f).cwiseMin(1.0f);
     };
     save_demos(out + "_demos", rollout_demos<user::point_mass>({}, pd, rollout_options{}));
-    run_request q{.run = {.task = "point_mass", .demos = out + "_demos"}, .loop = {{"iterations", 2}, {"samples", 2},
-                  {"irl_iterations", 3}, {"policy_epochs", 40}, {"train_envs", 256}, {"eval_envs", 16}}};
+    run_request q;
+    q.run.task = "point_mass";
+    q.run.demos = out + "_demos";
+    q.loop = {{"iterations", 2}, {"samples", 2}, {"irl_iterations", 3}, {"policy_epochs", 40}, {"train_envs", 256}, {"eval_envs", 16}};
     const json cfg = resolve_run_config(q);
     open_run(out, cfg);  // a new run, or the same one resumed
     const run_summary s = run_method<user::point_mass>(out, cfg);

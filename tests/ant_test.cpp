@@ -239,6 +239,42 @@ TEST_CASE("variant keys: defaults, overrides and bad values") {
           "to make the ant run backward as fast as possible");
 }
 
+TEST_CASE("solver settings: the config keys reach Bullet's solver, and the residual threshold ends iterations early") {
+    CHECK(config_of(json::object()).physics.residual_threshold == 0.0);
+    const tasks::ant_config c = config_of({{"solver_iterations", 20}, {"solver_residual_threshold", 1e-4}});
+    CHECK(c.physics.solver_iterations == 20);
+    CHECK(c.physics.residual_threshold == doctest::Approx(1e-4));
+    const ant w(c, ant::make_spec(c));
+    const btContactSolverInfo& info = w.physics().dynamics().getSolverInfo();
+    CHECK(info.m_numIterations == 20);
+    CHECK(info.m_leastSquaresResidualThreshold == doctest::Approx(1e-4));
+    try {
+        config_of({{"solver_residual_threshold", 2.0}});
+        FAIL("a threshold above 1 was accepted");
+    } catch (const config_error& e) {
+        CHECK(e.tag() == "elemental.config.range");
+        CHECK(std::string(e.what()).find("solver_residual_threshold") != std::string::npos);
+    }
+    // With a loose threshold the solver stops before its iterations: the same worlds under the
+    // same actions then take another path than with every iteration run.
+    auto roll = [](double threshold) {
+        tasks::ant_config cfg;
+        cfg.physics.residual_threshold = threshold;
+        vec_env<ant> env(cfg, {.num_envs = 4, .threads = 1, .seed = 5});
+        env.reset();
+        rng g(8);
+        Eigen::MatrixXf a(8, 4);
+        for (int t = 0; t < 60; ++t) {
+            for (int i = 0; i < a.size(); ++i) a.data()[i] = uniform(g, -1.0f, 1.0f);
+            env.step(a);
+        }
+        return Eigen::MatrixXf(env.last().obs);
+    };
+    const Eigen::MatrixXf full = roll(0.0);
+    CHECK(roll(0.0) == full);
+    CHECK((roll(1e-2) - full).cwiseAbs().maxCoeff() > 1e-4f);
+}
+
 TEST_CASE("reversed_obs: the reverse permutation of the normal observation on the same state") {
     const auto normal_cfg = config_of(json::object());
     const auto rev_cfg = config_of({{"variant", "reversed_obs"}});

@@ -207,6 +207,7 @@ struct ant_config {
         c.friction = r.number("friction", c.friction, 0.0, 10.0);
         c.physics.gravity_z = r.number("gravity_z", c.physics.gravity_z, -100.0, 100.0);
         c.physics.solver_iterations = r.number("solver_iterations", c.physics.solver_iterations, 1, 1000);
+        c.physics.residual_threshold = r.number("solver_residual_threshold", c.physics.residual_threshold, 0.0, 1.0);
         r.finish();
         if (c.target_x * c.target_x + c.target_y * c.target_y < 1.0)
             throw config_error("elemental.config.range", "task.target_x, task.target_y = " + std::to_string(c.target_x) +

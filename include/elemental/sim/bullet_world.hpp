@@ -28,6 +28,10 @@ namespace elemental {
 struct bullet_settings {
     double gravity_z = -9.81;
     int solver_iterations = 10;
+    /// Bullet's m_leastSquaresResidualThreshold: the solver stops before `solver_iterations` once
+    /// the largest squared impulse change of an iteration is at most this. 0 (Bullet's default):
+    /// every iteration runs.
+    double residual_threshold = 0.0;
     int pool_size = 64; ///< persistent-manifold and collision-algorithm pool entries
 };
 
@@ -46,6 +50,7 @@ public:
                                                              collision_config_.get());
         world_->setGravity(btVector3(0, 0, s.gravity_z));
         world_->getSolverInfo().m_numIterations = s.solver_iterations;
+        world_->getSolverInfo().m_leastSquaresResidualThreshold = static_cast<btScalar>(s.residual_threshold);
     }
     bullet_world(const bullet_world&) = delete;
     bullet_world& operator=(const bullet_world&) = delete;
