@@ -275,6 +275,31 @@ TEST_CASE("solver settings: the config keys reach Bullet's solver, and the resid
     CHECK((roll(1e-2) - full).cwiseAbs().maxCoeff() > 1e-4f);
 }
 
+TEST_CASE("lean joint-limit rows: the same steps to the bit as Bullet's own row setup") {
+    auto roll = [](bool lean) {
+        tasks::ant_config cfg;
+        cfg.lean_limit_rows = lean;
+        vec_env<ant> env(cfg, {.num_envs = 8, .threads = 1, .seed = 11});
+        env.reset();
+        rng g(12);
+        Eigen::MatrixXf a(8, 8), trace(60, 0);
+        std::vector<Eigen::MatrixXf> obs;
+        for (int t = 0; t < 300; ++t) {
+            // Bang-bang actions drive the joints into their limits, so limit rows are made.
+            for (int i = 0; i < a.size(); ++i) a.data()[i] = uniform(g, -1.0f, 1.0f) < 0 ? -1.0f : 1.0f;
+            obs.push_back(env.step(a).obs);
+        }
+        return obs;
+    };
+    const auto lean = roll(true), bullet = roll(false);
+    REQUIRE(lean.size() == bullet.size());
+    int differing = 0;
+    for (std::size_t t = 0; t < lean.size(); ++t) differing += lean[t] == bullet[t] ? 0 : 1;
+    CHECK(differing == 0);
+    CHECK(config_of({{"lean_limit_rows", false}}).lean_limit_rows == false);
+    CHECK(config_of(json::object()).lean_limit_rows);
+}
+
 TEST_CASE("reversed_obs: the reverse permutation of the normal observation on the same state") {
     const auto normal_cfg = config_of(json::object());
     const auto rev_cfg = config_of({{"variant", "reversed_obs"}});

@@ -91,9 +91,17 @@ namespace detail {
 /// This version adds a row as soon as the joint could reach the limit within the step, lets it
 /// approach the limit only as fast as it can reach it (J v >= -gap / dt, the speculative-contact
 /// rule), and corrects a violation with Baumgarte's erp in the same velocity solve.
+///
+/// `lean` (the default) sets a row up without the second articulated-body pass Bullet's
+/// `fillMultiBodyConstraint` makes: a limit constraint's two sides are the same body, and each
+/// row's jacobian is nonzero on one side only (Bullet's `finalizeMultiDof`: row 0 +1 on side A,
+/// row 1 -1 on side B), so the velocity response of the other side is zero and is written as
+/// such. Everything else is computed as Bullet computes it, in its order, so the rows and every
+/// step are the same to the bit (tests/ant_test.cpp compares rollouts both ways).
 class speculative_joint_limit : public btMultiBodyJointLimitConstraint {
 public:
-    using btMultiBodyJointLimitConstraint::btMultiBodyJointLimitConstraint;
+    speculative_joint_limit(btMultiBody* body, int link, btScalar lower, btScalar upper, bool lean)
+        : btMultiBodyJointLimitConstraint(body, link, lower, upper), lean_(lean) {}
 
     void createConstraintRows(btMultiBodyConstraintArray& rows, btMultiBodyJacobianData& data,
                               const btContactSolverInfo& info) override {
@@ -119,8 +127,9 @@ public:
             c.m_orgDofIndex = row;
             c.m_multiBodyA = m_bodyA;
             c.m_multiBodyB = m_bodyB;
-            const btScalar rel_vel = fillMultiBodyConstraint(c, data, jacobianA(row), jacobianB(row), zero, zero, zero,
-                                                             zero, 0, info, 0, m_maxAppliedImpulse);
+            const btScalar rel_vel = lean_ ? fill_row(c, data, row)
+                                           : fillMultiBodyConstraint(c, data, jacobianA(row), jacobianB(row), zero, zero,
+                                                                     zero, zero, 0, info, 0, m_maxAppliedImpulse);
             const btScalar direction = row ? -1 : 1;
             c.m_contactNormal1.setZero();
             c.m_contactNormal2.setZero();
@@ -133,6 +142,63 @@ public:
             c.m_rhsPenetration = 0;
         }
     }
+
+private:
+    /// The fields of row `row` that fillMultiBodyConstraint fills for this constraint (jacobians,
+    /// velocity responses, effective mass, limits; the normals and the right-hand side are set by
+    /// the caller), with one articulated-body pass instead of two. Returns J v.
+    btScalar fill_row(btMultiBodySolverConstraint& c, btMultiBodyJacobianData& data, int row) {
+        btMultiBody* mb = m_bodyA; // == m_bodyB
+        c.m_multiBodyA = m_bodyA;
+        c.m_multiBodyB = m_bodyB;
+        c.m_linkA = m_linkA;
+        c.m_linkB = m_linkB;
+        const int n = mb->getNumDofs() + 6;
+        int slot = mb->getCompanionId();
+        if (slot < 0) {
+            slot = data.m_deltaVelocities.size();
+            mb->setCompanionId(slot);
+            data.m_deltaVelocities.resize(slot + n);
+        }
+        c.m_deltaVelAindex = slot;
+        c.m_deltaVelBindex = slot;
+        const btScalar* jac[2] = {jacobianA(row), jacobianB(row)};
+        int at[2];
+        for (int side = 0; side < 2; ++side) {
+            at[side] = data.m_jacobians.size();
+            data.m_jacobians.resize(at[side] + n);
+            bool nonzero = false;
+            for (int i = 0; i < n; ++i) {
+                data.m_jacobians[at[side] + i] = jac[side][i];
+                nonzero = nonzero || jac[side][i] != 0;
+            }
+            data.m_deltaVelocitiesUnitImpulse.resize(at[side] + n);
+            btScalar* delta = &data.m_deltaVelocitiesUnitImpulse[at[side]];
+            if (nonzero) mb->calcAccelerationDeltasMultiDof(&data.m_jacobians[at[side]], delta, data.scratch_r, data.scratch_v);
+            else
+                for (int i = 0; i < n; ++i) delta[i] = 0;
+        }
+        c.m_jacAindex = at[0];
+        c.m_jacBindex = at[1];
+        btScalar denom[2] = {0, 0};
+        for (int side = 0; side < 2; ++side)
+            for (int i = 0; i < n; ++i)
+                denom[side] += data.m_jacobians[at[side] + i] * data.m_deltaVelocitiesUnitImpulse[at[side] + i];
+        const btScalar d = denom[0] + denom[1];
+        c.m_jacDiagABInv = d > SIMD_EPSILON ? btScalar(1) / d : btScalar(0);
+        btScalar rel_vel = 0;
+        for (int side = 0; side < 2; ++side)
+            for (int i = 0; i < n; ++i) rel_vel += mb->getVelocityVector()[i] * data.m_jacobians[at[side] + i];
+        c.m_friction = 0;
+        c.m_appliedImpulse = 0;
+        c.m_appliedPushImpulse = 0;
+        c.m_cfm = 0;
+        c.m_lowerLimit = 0;
+        c.m_upperLimit = m_maxAppliedImpulse;
+        return rel_vel;
+    }
+
+    bool lean_;
 };
 
 } // namespace detail
@@ -168,6 +234,9 @@ struct ant_config {
     double joint_damping = 0.1;  ///< N m s/rad
     double armature = 0.05;      ///< kg m^2 added about each joint axis (nv_ant.xml: 0.01, see the file comment)
     double friction = 1.0;       ///< of the ground and of every link (Bullet multiplies them)
+    /// Joint-limit rows set up with one articulated-body pass instead of Bullet's two (the same
+    /// numbers; detail::speculative_joint_limit). false: Bullet's fillMultiBodyConstraint.
+    bool lean_limit_rows = true;
     double max_joint_speed = 100.0; ///< rad/s; faster (or 0.3 rad past a limit) is a physics blow-up
     bullet_settings physics{};
 
@@ -205,6 +274,7 @@ struct ant_config {
         c.armature = r.number("armature", c.armature, 0.0, 10.0);
         c.max_joint_speed = r.number("max_joint_speed", c.max_joint_speed, 1.0, 1e4);
         c.friction = r.number("friction", c.friction, 0.0, 10.0);
+        c.lean_limit_rows = r.boolean("lean_limit_rows", c.lean_limit_rows);
         c.physics.gravity_z = r.number("gravity_z", c.physics.gravity_z, -100.0, 100.0);
         c.physics.solver_iterations = r.number("solver_iterations", c.physics.solver_iterations, 1, 1000);
         c.physics.residual_threshold = r.number("solver_residual_threshold", c.physics.residual_threshold, 0.0, 1.0);
@@ -520,7 +590,8 @@ private:
         // light capsules spun by 15 N m in the air it gains energy until the model explodes.
         body_->setUseGyroTerm(false);
         for (int j = 0; j < act_dim; ++j)
-            world_.add_constraint(std::make_unique<detail::speculative_joint_limit>(body_, j, lower_[j], upper_[j]));
+            world_.add_constraint(
+                std::make_unique<detail::speculative_joint_limit>(body_, j, lower_[j], upper_[j], cfg_.lean_limit_rows));
 
         auto* torso_shape = world_.own(std::make_unique<btSphereShape>(torso_radius));
         auto* thigh_shape = world_.own(std::make_unique<btCapsuleShapeX>(limb_radius, thigh_length));
