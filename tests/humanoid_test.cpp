@@ -390,6 +390,28 @@ TEST_CASE("the paper's Box 1-4 indices: obs[1] forward velocity, obs[2] lateral 
     CHECK(obs[7] == doctest::Approx(M_PI / 6).epsilon(1e-4)); // yaw
 }
 
+TEST_CASE("lean joint-limit rows: the same steps to the bit as Bullet's own row setup") {
+    auto roll = [](bool lean) {
+        tasks::humanoid_config cfg;
+        cfg.lean_limit_rows = lean;
+        humanoid_env env(cfg, {.num_envs = 4, .threads = 1, .seed = 21});
+        env.reset();
+        Eigen::MatrixXf a(21, 4);
+        rng g(22);
+        std::vector<Eigen::MatrixXf> obs;
+        for (int t = 0; t < 150; ++t) {
+            for (int i = 0; i < a.size(); ++i) a.data()[i] = uniform(g, -1, 1) < 0 ? -1.0f : 1.0f;
+            obs.push_back(env.step(a).obs);
+        }
+        return obs;
+    };
+    const auto lean = roll(true), bullet = roll(false);
+    int differing = 0;
+    for (std::size_t t = 0; t < lean.size(); ++t) differing += lean[t] == bullet[t] ? 0 : 1;
+    CHECK(differing == 0);
+    CHECK_FALSE(tasks::humanoid_config::from_json({{"lean_limit_rows", false}}).lean_limit_rows);
+}
+
 TEST_CASE("same seed gives identical trajectories whatever the thread count") {
     auto run = [](int threads) {
         humanoid_env env({}, {.num_envs = 5, .threads = threads, .seed = 13});

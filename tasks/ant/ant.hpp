@@ -92,12 +92,9 @@ namespace detail {
 /// approach the limit only as fast as it can reach it (J v >= -gap / dt, the speculative-contact
 /// rule), and corrects a violation with Baumgarte's erp in the same velocity solve.
 ///
-/// `lean` (the default) sets a row up without the second articulated-body pass Bullet's
-/// `fillMultiBodyConstraint` makes: a limit constraint's two sides are the same body, and each
-/// row's jacobian is nonzero on one side only (Bullet's `finalizeMultiDof`: row 0 +1 on side A,
-/// row 1 -1 on side B), so the velocity response of the other side is zero and is written as
-/// such. Everything else is computed as Bullet computes it, in its order, so the rows and every
-/// step are the same to the bit (tests/ant_test.cpp compares rollouts both ways).
+/// `lean` (the default) sets a row up with sim/bullet_world.hpp's `fill_one_sided_limit_row`:
+/// Bullet's numbers without the second articulated-body pass its `fillMultiBodyConstraint` makes
+/// on a zero jacobian (tests/ant_test.cpp compares rollouts both ways).
 class speculative_joint_limit : public btMultiBodyJointLimitConstraint {
 public:
     speculative_joint_limit(btMultiBody* body, int link, btScalar lower, btScalar upper, bool lean)
@@ -127,7 +124,8 @@ public:
             c.m_orgDofIndex = row;
             c.m_multiBodyA = m_bodyA;
             c.m_multiBodyB = m_bodyB;
-            const btScalar rel_vel = lean_ ? fill_row(c, data, row)
+            const btScalar rel_vel = lean_ ? fill_one_sided_limit_row(c, data, m_bodyA, m_linkA, jacobianA(row),
+                                                                      jacobianB(row), m_maxAppliedImpulse)
                                            : fillMultiBodyConstraint(c, data, jacobianA(row), jacobianB(row), zero, zero,
                                                                      zero, zero, 0, info, 0, m_maxAppliedImpulse);
             const btScalar direction = row ? -1 : 1;
@@ -144,60 +142,6 @@ public:
     }
 
 private:
-    /// The fields of row `row` that fillMultiBodyConstraint fills for this constraint (jacobians,
-    /// velocity responses, effective mass, limits; the normals and the right-hand side are set by
-    /// the caller), with one articulated-body pass instead of two. Returns J v.
-    btScalar fill_row(btMultiBodySolverConstraint& c, btMultiBodyJacobianData& data, int row) {
-        btMultiBody* mb = m_bodyA; // == m_bodyB
-        c.m_multiBodyA = m_bodyA;
-        c.m_multiBodyB = m_bodyB;
-        c.m_linkA = m_linkA;
-        c.m_linkB = m_linkB;
-        const int n = mb->getNumDofs() + 6;
-        int slot = mb->getCompanionId();
-        if (slot < 0) {
-            slot = data.m_deltaVelocities.size();
-            mb->setCompanionId(slot);
-            data.m_deltaVelocities.resize(slot + n);
-        }
-        c.m_deltaVelAindex = slot;
-        c.m_deltaVelBindex = slot;
-        const btScalar* jac[2] = {jacobianA(row), jacobianB(row)};
-        int at[2];
-        for (int side = 0; side < 2; ++side) {
-            at[side] = data.m_jacobians.size();
-            data.m_jacobians.resize(at[side] + n);
-            bool nonzero = false;
-            for (int i = 0; i < n; ++i) {
-                data.m_jacobians[at[side] + i] = jac[side][i];
-                nonzero = nonzero || jac[side][i] != 0;
-            }
-            data.m_deltaVelocitiesUnitImpulse.resize(at[side] + n);
-            btScalar* delta = &data.m_deltaVelocitiesUnitImpulse[at[side]];
-            if (nonzero) mb->calcAccelerationDeltasMultiDof(&data.m_jacobians[at[side]], delta, data.scratch_r, data.scratch_v);
-            else
-                for (int i = 0; i < n; ++i) delta[i] = 0;
-        }
-        c.m_jacAindex = at[0];
-        c.m_jacBindex = at[1];
-        btScalar denom[2] = {0, 0};
-        for (int side = 0; side < 2; ++side)
-            for (int i = 0; i < n; ++i)
-                denom[side] += data.m_jacobians[at[side] + i] * data.m_deltaVelocitiesUnitImpulse[at[side] + i];
-        const btScalar d = denom[0] + denom[1];
-        c.m_jacDiagABInv = d > SIMD_EPSILON ? btScalar(1) / d : btScalar(0);
-        btScalar rel_vel = 0;
-        for (int side = 0; side < 2; ++side)
-            for (int i = 0; i < n; ++i) rel_vel += mb->getVelocityVector()[i] * data.m_jacobians[at[side] + i];
-        c.m_friction = 0;
-        c.m_appliedImpulse = 0;
-        c.m_appliedPushImpulse = 0;
-        c.m_cfm = 0;
-        c.m_lowerLimit = 0;
-        c.m_upperLimit = m_maxAppliedImpulse;
-        return rel_vel;
-    }
-
     bool lean_;
 };
 

@@ -157,6 +157,9 @@ struct humanoid_config {
     // model
     double density = 1000.0;          ///< kg/m^3 of every geom (MuJoCo's default)
     bool passive_joint_forces = true; ///< the file's joint stiffness (towards 0) and damping, as MuJoCo applies them
+    /// Limit rows set up with one articulated-body pass instead of Bullet's two, the same numbers
+    /// (sim/bullet_world.hpp's `fill_one_sided_limit_row`); false: Bullet's setup.
+    bool lean_limit_rows = true;
     /// A joint's spring-damper is an implicit solver row when damping x substep / effective
     /// inertia reaches this (explicit torques are unstable near 2), else explicit torques; 0 = all rows.
     double implicit_damping_threshold = 0.15;
@@ -190,6 +193,7 @@ struct humanoid_config {
         c.init_vel_noise = r.number("init_vel_noise", c.init_vel_noise, 0.0, 100.0);
         c.density = r.number("density", c.density, 0.01, 1e5);
         c.passive_joint_forces = r.boolean("passive_joint_forces", c.passive_joint_forces);
+        c.lean_limit_rows = r.boolean("lean_limit_rows", c.lean_limit_rows);
         c.implicit_damping_threshold = r.number("implicit_damping_threshold", c.implicit_damping_threshold, 0.0, 100.0);
         c.self_collision = r.boolean("self_collision", c.self_collision);
         c.friction = r.number("friction", c.friction, 0.0, 10.0);
@@ -794,7 +798,8 @@ private:
         // fast in the air it gains energy (tasks/ant).
         body_->setUseGyroTerm(false);
         for (int j = 0; j < num_dofs; ++j) {
-            auto l = std::make_unique<detail::islanded<speculative_joint_limit>>(body_, j, lower_[j], upper_[j]);
+            auto l = std::make_unique<detail::islanded<speculative_joint_limit>>(body_, j, lower_[j], upper_[j],
+                                                                                 cfg_.lean_limit_rows);
             l->finalizeMultiDof(); // allocates the rows' impulse slots, which reset clears
             limits_[static_cast<std::size_t>(j)] = l.get();
             world_.add_constraint(std::move(l));

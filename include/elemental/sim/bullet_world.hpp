@@ -205,6 +205,65 @@ private:
     bool enabled_ = true;
 };
 
+/// Sets up one row of a joint-limit constraint whose two sides are the same body and whose
+/// jacobian is nonzero on one side only (`btMultiBodyJointLimitConstraint::finalizeMultiDof`:
+/// row 0 +1 on side A, row 1 -1 on side B): the fields Bullet's `fillMultiBodyConstraint` fills
+/// for it (jacobians, velocity responses, effective mass, impulse limits; the normals and the
+/// right-hand side are the caller's), computed as Bullet computes them and in its order, except
+/// that the articulated-body pass giving the velocity response runs only for the nonzero side: a
+/// zero jacobian's response is zero, written as such. So the row is Bullet's to the bit, at one
+/// `calcAccelerationDeltasMultiDof` instead of two (tests/ant_test.cpp, tests/humanoid_test.cpp).
+/// Returns J v.
+inline btScalar fill_one_sided_limit_row(btMultiBodySolverConstraint& c, btMultiBodyJacobianData& data, btMultiBody* body,
+                                         int link, const btScalar* jac_a, const btScalar* jac_b, btScalar max_impulse) {
+    c.m_multiBodyA = body;
+    c.m_multiBodyB = body;
+    c.m_linkA = link;
+    c.m_linkB = link;
+    const int n = body->getNumDofs() + 6;
+    int slot = body->getCompanionId();
+    if (slot < 0) {
+        slot = data.m_deltaVelocities.size();
+        body->setCompanionId(slot);
+        data.m_deltaVelocities.resize(slot + n);
+    }
+    c.m_deltaVelAindex = slot;
+    c.m_deltaVelBindex = slot;
+    const btScalar* jac[2] = {jac_a, jac_b};
+    int at[2];
+    for (int side = 0; side < 2; ++side) {
+        at[side] = data.m_jacobians.size();
+        data.m_jacobians.resize(at[side] + n);
+        bool nonzero = false;
+        for (int i = 0; i < n; ++i) {
+            data.m_jacobians[at[side] + i] = jac[side][i];
+            nonzero = nonzero || jac[side][i] != 0;
+        }
+        data.m_deltaVelocitiesUnitImpulse.resize(at[side] + n);
+        btScalar* delta = &data.m_deltaVelocitiesUnitImpulse[at[side]];
+        if (nonzero) body->calcAccelerationDeltasMultiDof(&data.m_jacobians[at[side]], delta, data.scratch_r, data.scratch_v);
+        else
+            for (int i = 0; i < n; ++i) delta[i] = 0;
+    }
+    c.m_jacAindex = at[0];
+    c.m_jacBindex = at[1];
+    btScalar denom[2] = {0, 0};
+    for (int side = 0; side < 2; ++side)
+        for (int i = 0; i < n; ++i) denom[side] += data.m_jacobians[at[side] + i] * data.m_deltaVelocitiesUnitImpulse[at[side] + i];
+    const btScalar d = denom[0] + denom[1];
+    c.m_jacDiagABInv = d > SIMD_EPSILON ? btScalar(1) / d : btScalar(0);
+    btScalar rel_vel = 0;
+    for (int side = 0; side < 2; ++side)
+        for (int i = 0; i < n; ++i) rel_vel += body->getVelocityVector()[i] * data.m_jacobians[at[side] + i];
+    c.m_friction = 0;
+    c.m_appliedImpulse = 0;
+    c.m_appliedPushImpulse = 0;
+    c.m_cfm = 0;
+    c.m_lowerLimit = 0;
+    c.m_upperLimit = max_impulse;
+    return rel_vel;
+}
+
 /// A joint limit as two speculative unilateral rows (the rule of tasks/ant's own limits): a row
 /// exists as soon as the joint could reach its limit within the step, lets the joint approach
 /// the limit no faster than closes the gap in one step (J v >= -gap / dt), and pushes a violation
@@ -213,9 +272,13 @@ private:
 /// impulses on, drops the correction of violations deeper than 0.04 rad: here the passive hips,
 /// driven through the closed loop, then overshoot by 0.2 rad and the solver tears the feet from
 /// their anchors fighting back.
+///
+/// `lean` (the default): rows set up by `fill_one_sided_limit_row`, the same numbers at one
+/// articulated-body pass instead of two; false: Bullet's `fillMultiBodyConstraint`.
 class speculative_joint_limit : public btMultiBodyJointLimitConstraint {
 public:
-    using btMultiBodyJointLimitConstraint::btMultiBodyJointLimitConstraint;
+    speculative_joint_limit(btMultiBody* body, int link, btScalar lower, btScalar upper, bool lean = true)
+        : btMultiBodyJointLimitConstraint(body, link, lower, upper), lean_(lean) {}
 
     void createConstraintRows(btMultiBodyConstraintArray& rows, btMultiBodyJacobianData& data,
                               const btContactSolverInfo& info) override {
@@ -239,8 +302,10 @@ public:
             c.m_orgDofIndex = row;
             c.m_multiBodyA = m_bodyA;
             c.m_multiBodyB = m_bodyB;
-            const btScalar rel_vel = fillMultiBodyConstraint(c, data, jacobianA(row), jacobianB(row), zero, zero, zero,
-                                                             zero, 0, info, 0, m_maxAppliedImpulse);
+            const btScalar rel_vel =
+                lean_ ? fill_one_sided_limit_row(c, data, m_bodyA, m_linkA, jacobianA(row), jacobianB(row), m_maxAppliedImpulse)
+                      : fillMultiBodyConstraint(c, data, jacobianA(row), jacobianB(row), zero, zero, zero, zero, 0, info, 0,
+                                                m_maxAppliedImpulse);
             const btScalar direction = row ? -1 : 1;
             c.m_contactNormal1.setZero();
             c.m_contactNormal2.setZero();
@@ -253,6 +318,12 @@ public:
             c.m_rhsPenetration = 0;
         }
     }
+
+    /// Rows by `fill_one_sided_limit_row` (true) or Bullet's `fillMultiBodyConstraint` (false).
+    void set_lean(bool lean) noexcept { lean_ = lean; }
+
+private:
+    bool lean_;
 };
 
 } // namespace elemental
