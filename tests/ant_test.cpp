@@ -282,7 +282,7 @@ TEST_CASE("lean joint-limit rows: the same steps to the bit as Bullet's own row 
         vec_env<ant> env(cfg, {.num_envs = 8, .threads = 1, .seed = 11});
         env.reset();
         rng g(12);
-        Eigen::MatrixXf a(8, 8), trace(60, 0);
+        Eigen::MatrixXf a(8, 8);
         std::vector<Eigen::MatrixXf> obs;
         for (int t = 0; t < 300; ++t) {
             // Bang-bang actions drive the joints into their limits, so limit rows are made.
