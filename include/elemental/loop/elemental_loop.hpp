@@ -339,7 +339,7 @@ private:
         prepared_.clear();
         prepared_it_ = it;
         if (cfg_.candidate_threads <= 1) return;
-        std::vector<int> todo;
+        std::vector<int> to_train;
         for (int s = 0; s < static_cast<int>(rs.size()); ++s) {
             if (dir_.exists(unit_name(it, s) + "/result.json")) continue;
             prepared_candidate& c = prepared_[s];
@@ -352,15 +352,15 @@ private:
                 c.failure = std::current_exception();
                 break;
             }
-            if (c.phi) todo.push_back(s);
+            if (c.phi) to_train.push_back(s);
         }
         std::atomic<std::size_t> next{0};
         const auto work = [&] {
-            for (std::size_t i; (i = next.fetch_add(1)) < todo.size();) {
-                prepared_candidate& c = prepared_.at(todo[i]);
+            for (std::size_t i; (i = next.fetch_add(1)) < to_train.size();) {
+                prepared_candidate& c = prepared_.at(to_train[i]);
                 held_lines() = &c.lines;
                 try {
-                    train_candidate(*c.phi, it, todo[i], unit_name(it, todo[i]), c.res);
+                    train_candidate(*c.phi, it, to_train[i], unit_name(it, to_train[i]), c.res);
                 } catch (...) {
                     c.failure = std::current_exception();
                 }
@@ -369,7 +369,7 @@ private:
             }
         };
         std::vector<std::thread> team;
-        const auto n = std::min<std::size_t>(static_cast<std::size_t>(cfg_.candidate_threads), todo.size());
+        const auto n = std::min<std::size_t>(static_cast<std::size_t>(cfg_.candidate_threads), to_train.size());
         for (std::size_t t = 1; t < n; ++t) team.emplace_back(work);
         work();
         for (auto& t : team) t.join();
