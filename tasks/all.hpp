@@ -12,9 +12,10 @@
 #include <tasks/franka_cabinet/franka_cabinet.hpp>
 #include <tasks/humanoid/humanoid.hpp>
 #include <tasks/quadcopter/quadcopter.hpp>
+#include <tasks/shadow_hand/shadow_hand.hpp>
 
 namespace elemental::tasks {
 
-using all = task_list<cartpole, ant, ballbalance, quadcopter, anymal, franka_cabinet, humanoid, allegro_hand>;
+using all = task_list<cartpole, ant, ballbalance, quadcopter, anymal, franka_cabinet, humanoid, allegro_hand, shadow_hand>;
 
 } // namespace elemental::tasks

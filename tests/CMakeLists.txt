@@ -38,13 +38,13 @@ option(ELEMENTAL_TEST_UNITY "Compile the test units in groups, one translation u
 # gets a program of its own.
 set(ELEMENTAL_TEST_GROUPS
   "locomotion:ant,humanoid,anymal,cartpole,bullet_world,concepts"
-  "manipulation:allegro_hand,franka_cabinet,ballbalance,quadcopter"
-  "pictures:allegro_hand_picture,franka_cabinet_picture,render,demo,report"
+  "manipulation:allegro_hand,shadow_hand,franka_cabinet,ballbalance,quadcopter"
+  "pictures:allegro_hand_picture,shadow_hand_picture,franka_cabinet_picture,render,demo,report"
   "learning:ppo,mlp,gae,loop,irl,table"
   "features:features_compile,features_extract,features_probe,feedback,offline"
   "methods:ablation,baselines,prompt,features_isolation,jobs"
   "vlm:vlm_cache,vlm_core,vlm_openai,vlm_cli_faults,vlm_note_cli"
-  "commands:cli_run,custom_task_cli,human_feedback,locomotion_picture,readme_walk,report_methods,allegro_hand_cli,franka_cabinet_cli,new_tasks_cli")
+  "commands:cli_run,custom_task_cli,human_feedback,locomotion_picture,readme_walk,report_methods,allegro_hand_cli,shadow_hand_cli,franka_cabinet_cli,new_tasks_cli")
 
 # A test program with its sources and the units whose cases it holds.
 function(elemental_test_program tgt units)

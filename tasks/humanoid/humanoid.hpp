@@ -38,7 +38,7 @@
 ///   MuJoCo applies them in file order: the first hinges are massless links at the anchor (each
 ///   carries only its joint's armature about its axis), the last one carries the body. Bullet link
 ///   j is DOF j. Their constraints find their island through the next collider up the chain
-///   (`detail::islanded`; Bullet's own lookup loses them and skips their rows).
+///   (`islanded`, sim/bullet_world.hpp; Bullet's own lookup loses them and skips their rows).
 /// - Armature (rotor inertia on each joint, which MuJoCo adds to the joint-space diagonal) is
 ///   added to the inertia of the link the joint turns, about the joint axis: exact for that
 ///   joint's own diagonal term, and it also adds to the couplings with the joints above it.
@@ -103,30 +103,6 @@
 
 namespace elemental::tasks {
 
-namespace detail {
-
-/// A joint constraint (limit, drive) whose simulation island is found through the nearest
-/// collider up the chain. Bullet files a multibody constraint under the island of its link's
-/// collider, or its parent link's; a hip_z sits between two massless links without colliders,
-/// both ids come back -1, and the world then never solves its rows: the joint passed its limits
-/// freely and its damper did nothing.
-template <class Constraint>
-class islanded : public Constraint {
-public:
-    using Constraint::Constraint;
-    int getIslandIdA() const override { return island(this->m_bodyA, this->m_linkA); }
-    int getIslandIdB() const override { return island(this->m_bodyB, this->m_linkB); }
-
-private:
-    static int island(const btMultiBody* b, int link) {
-        if (!b) return -1;
-        while (link >= 0 && !b->getLink(link).m_collider) link = b->getParent(link);
-        const btCollisionObject* c = link >= 0 ? b->getLink(link).m_collider : b->getBaseCollider();
-        return c ? c->getIslandTag() : -1;
-    }
-};
-
-} // namespace detail
 
 /// Every constant of the task, with the reference value (humanoid.py, Humanoid.yaml,
 /// nv_humanoid.xml) as default.
@@ -798,7 +774,7 @@ private:
         // fast in the air it gains energy (tasks/ant).
         body_->setUseGyroTerm(false);
         for (int j = 0; j < num_dofs; ++j) {
-            auto l = std::make_unique<detail::islanded<speculative_joint_limit>>(body_, j, lower_[j], upper_[j],
+            auto l = std::make_unique<islanded<speculative_joint_limit>>(body_, j, lower_[j], upper_[j],
                                                                                  cfg_.lean_limit_rows);
             l->finalizeMultiDof(); // allocates the rows' impulse slots, which reset clears
             limits_[static_cast<std::size_t>(j)] = l.get();
@@ -837,7 +813,7 @@ private:
             for (int j = 0; j < num_dofs; ++j) {
                 if (explicit_passive_[static_cast<std::size_t>(j)]) continue;
                 const auto& jt = joints[static_cast<std::size_t>(j)];
-                auto d = std::make_unique<detail::islanded<implicit_pd_drive>>(body_, j, jt.stiffness, jt.damping, 1e9);
+                auto d = std::make_unique<islanded<implicit_pd_drive>>(body_, j, jt.stiffness, jt.damping, 1e9);
                 d->finalizeMultiDof(); // allocates the row's impulse slot, which reset clears
                 d->set_target(0.0);
                 passive_[static_cast<std::size_t>(j)] = d.get();

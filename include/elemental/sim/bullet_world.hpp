@@ -326,4 +326,107 @@ private:
     bool lean_;
 };
 
+
+/// A multibody constraint whose simulation island is found through the nearest collider up the
+/// chain. Bullet files a multibody constraint under the island of its link's collider, or its
+/// parent link's; a joint between links without colliders (Humanoid's hip_z between two massless
+/// links, ShadowHand's knuckles) gets -1 for both, and the world then never solves its rows: the
+/// joint passes its limits freely and its drive does nothing.
+template <class Constraint>
+class islanded : public Constraint {
+public:
+    using Constraint::Constraint;
+    int getIslandIdA() const override { return island(this->m_bodyA, this->m_linkA); }
+    int getIslandIdB() const override { return island(this->m_bodyB, this->m_linkB); }
+
+private:
+    static int island(const btMultiBody* b, int link) {
+        if (!b) return -1;
+        while (link >= 0 && !b->getLink(link).m_collider) link = b->getParent(link);
+        const btCollisionObject* c = link >= 0 ? b->getLink(link).m_collider : b->getBaseCollider();
+        return c ? c->getIslandTag() : -1;
+    }
+};
+
+/// Two revolute joints a and b of one multibody held to lower <= q_a - ratio q_b <= upper: a fixed
+/// tendon with slack (ShadowHand's distal couplings), or a gear when lower = upper. Two
+/// speculative unilateral rows on the combination, by the rule of `speculative_joint_limit` (a row
+/// exists once the gap could close within the step; an approach no faster than closes it, a
+/// violation pushed out with erp), set up by `fill_one_sided_limit_row` (the jacobian lives on
+/// side A: +1 at a, -ratio at b). The row's impulse is a torque impulse on a, and -ratio times it
+/// on b: a tendon's tension.
+class speculative_joint_coupling : public btMultiBodyConstraint {
+public:
+    speculative_joint_coupling(btMultiBody* body, int link_a, int link_b, btScalar ratio, btScalar lower, btScalar upper)
+        : btMultiBodyConstraint(body, body, link_a, link_a, 2, true, MULTIBODY_CONSTRAINT_GEAR), link_b_(link_b), ratio_(ratio),
+          lower_(lower), upper_(upper) {
+        m_maxAppliedImpulse = BT_LARGE_FLOAT;
+    }
+
+    void finalizeMultiDof() override {
+        allocateJacobiansMultiDof();
+        m_numDofsFinalized = m_jacSizeBoth;
+        const int a = 6 + m_bodyA->getLink(m_linkA).m_dofOffset, b = 6 + m_bodyA->getLink(link_b_).m_dofOffset;
+        for (int row = 0; row < 2; ++row) {
+            const btScalar sign = row ? -1 : 1; // row 0: the lower bound (pushes e up), row 1: the upper
+            btScalar* ja = jacobianA(row);
+            btScalar* jb = jacobianB(row);
+            for (int i = 0; i < m_jacSizeA; ++i) ja[i] = 0;
+            for (int i = 0; i < m_jacSizeBoth - m_jacSizeA; ++i) jb[i] = 0;
+            ja[a] = sign;
+            ja[b] = -sign * ratio_;
+        }
+    }
+    int getIslandIdA() const override { return island(); }
+    int getIslandIdB() const override { return island(); }
+    void debugDraw(btIDebugDraw*) override {}
+
+    /// q_a - ratio q_b.
+    [[nodiscard]] btScalar combination() const { return m_bodyA->getJointPos(m_linkA) - ratio_ * m_bodyA->getJointPos(link_b_); }
+    [[nodiscard]] btScalar ratio() const noexcept { return ratio_; }
+    [[nodiscard]] btScalar lower() const noexcept { return lower_; }
+    [[nodiscard]] btScalar upper() const noexcept { return upper_; }
+
+    void createConstraintRows(btMultiBodyConstraintArray& rows, btMultiBodyJacobianData& data,
+                              const btContactSolverInfo& info) override {
+        if (m_numDofsFinalized != m_jacSizeBoth) finalizeMultiDof();
+        const btScalar e = combination();
+        const btScalar ed = m_bodyA->getJointVel(m_linkA) - ratio_ * m_bodyA->getJointVel(link_b_);
+        const btVector3 axis = quatRotate(m_bodyA->getLink(m_linkA).m_cachedWorldTransform.getRotation(),
+                                          m_bodyA->getLink(m_linkA).m_axes[0].m_topVec);
+        for (int row = 0; row < 2; ++row) {
+            const btScalar gap = row ? upper_ - e : e - lower_; // > 0: inside the window
+            if (gap > 0 && 2 * std::abs(ed) * info.m_timeStep + btScalar(0.1) < gap) {
+                internalSetAppliedImpulse(row, 0);
+                continue;
+            }
+            btMultiBodySolverConstraint& c = rows.expandNonInitializing();
+            c.m_orgConstraint = this;
+            c.m_orgDofIndex = row;
+            const btScalar rel_vel = fill_one_sided_limit_row(c, data, m_bodyA, m_linkA, jacobianA(row), jacobianB(row), m_maxAppliedImpulse);
+            const btScalar direction = row ? -1 : 1;
+            c.m_contactNormal1.setZero();
+            c.m_contactNormal2.setZero();
+            c.m_relpos1CrossNormal = direction * axis;
+            c.m_relpos2CrossNormal = -direction * axis;
+            btScalar velocity_error = -rel_vel, positional_error = 0;
+            if (gap > 0) velocity_error -= gap / info.m_timeStep;
+            else positional_error = -gap * info.m_erp / info.m_timeStep;
+            c.m_rhs = (positional_error + velocity_error) * c.m_jacDiagABInv;
+            c.m_rhsPenetration = 0;
+        }
+    }
+
+private:
+    int island() const {
+        int link = m_linkA;
+        while (link >= 0 && !m_bodyA->getLink(link).m_collider) link = m_bodyA->getParent(link);
+        const btCollisionObject* c = link >= 0 ? m_bodyA->getLink(link).m_collider : m_bodyA->getBaseCollider();
+        return c ? c->getIslandTag() : -1;
+    }
+
+    int link_b_;
+    btScalar ratio_, lower_, upper_;
+};
+
 } // namespace elemental
