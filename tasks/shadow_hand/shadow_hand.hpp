@@ -589,8 +589,10 @@ public:
         return {0.0, frac(a), frac(b), 1.0};
     }
     [[nodiscard]] render::camera_hint camera_hint() const {
-        return {.azimuth_deg = 150, .elevation_deg = 40, .fov_y_deg = 30, .margin = 0.04,
-                .target = Eigen::Vector3d(-0.09, -0.40, 0.53), .distance = 0.8, .ground_z = 0.0};
+        // In front of the fingertips on the little finger's side, looking back at the palm (the forearm
+        // behind the hand), the goal object beyond the thumb.
+        return {.azimuth_deg = 40, .elevation_deg = 45, .fov_y_deg = 30, .margin = 0.04,
+                .target = Eigen::Vector3d(-0.09, -0.40, 0.55), .distance = 0.68, .ground_z = 0.0};
     }
 
     // State the reward, the tests and scripted controllers read.
@@ -837,7 +839,7 @@ private:
             if (!s) continue;
             const bool tip = std::find(fingertips.begin(), fingertips.end(), j) != fingertips.end();
             auto* col = world_.add_collider(hand_, j, s, hand_group, hand_mask);
-            material(col, tip ? tip_color : (j < 2 ? dark : skin));
+            material(col, tip ? tip_color : (j == 0 ? dark : skin));
             for (int i = 0; i < num_fingertips; ++i)
                 if (fingertips[static_cast<std::size_t>(i)] == j) tip_colliders_[static_cast<std::size_t>(i)] = col;
         }
