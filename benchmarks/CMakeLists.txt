@@ -64,3 +64,14 @@ if(ELEMENTAL_MUJOCO_LIB AND ELEMENTAL_MUJOCO_INCLUDE)
   target_compile_definitions(bench_allegro_hand PRIVATE ELEMENTAL_HAVE_MUJOCO=1)
 endif()
 elemental_own_target(bench_allegro_hand)
+
+# ShadowHand: Bullet steps/s with the pen and with the block, beside MuJoCo on an MJCF generated from
+# the task's numbers (the pen).
+add_executable(bench_shadow_hand shadow_hand_bench.cpp)
+target_link_libraries(bench_shadow_hand PRIVATE elemental::physics benchmark::benchmark)
+if(ELEMENTAL_MUJOCO_LIB AND ELEMENTAL_MUJOCO_INCLUDE)
+  target_include_directories(bench_shadow_hand PRIVATE ${ELEMENTAL_MUJOCO_INCLUDE})
+  target_link_libraries(bench_shadow_hand PRIVATE ${ELEMENTAL_MUJOCO_LIB})
+  target_compile_definitions(bench_shadow_hand PRIVATE ELEMENTAL_HAVE_MUJOCO=1)
+endif()
+elemental_own_target(bench_shadow_hand)
