@@ -44,7 +44,7 @@ set(ELEMENTAL_TEST_GROUPS
   "features:features_compile,features_extract,features_probe,feedback,offline"
   "methods:ablation,baselines,prompt,features_isolation,jobs"
   "vlm:vlm_cache,vlm_core,vlm_openai,vlm_cli_faults,vlm_note_cli"
-  "commands:cli_run,custom_task_cli,human_feedback,locomotion_picture,readme_walk,report_methods,allegro_hand_cli,shadow_hand_cli,franka_cabinet_cli,new_tasks_cli")
+  "commands:cli_run,custom_task_cli,human_feedback,locomotion_picture,readme_walk,report_methods,hand_tasks_cli,franka_cabinet_cli,new_tasks_cli")
 
 # A test program with its sources and the units whose cases it holds.
 function(elemental_test_program tgt units)

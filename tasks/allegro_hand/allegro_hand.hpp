@@ -105,6 +105,7 @@
 #include <elemental/sim/task_spec.hpp>
 #include <elemental/util/config.hpp>
 #include <elemental/util/rng.hpp>
+#include <tasks/in_hand_reorientation.hpp>
 
 #include <BulletCollision/CollisionShapes/btCompoundShape.h>
 #include <Eigen/Eigenvalues>
@@ -477,26 +478,10 @@ public:
     }
     // </elemental:observation>
 
-    /// compute_hand_reward's terms on one observation and action.
-    struct terms {
-        double goal_dist = 0, rot_dist = 0, dist_rew = 0, rot_rew = 0, action_penalty = 0, total = 0;
-        bool goal_reached = false, fell = false;
-    };
+    /// compute_hand_reward's terms on one observation and action (tasks/in_hand_reorientation.hpp).
+    using terms = in_hand::reward_terms;
     [[nodiscard]] static terms reward_terms(const float* obs, const float* action, const config& c) {
-        terms t;
-        const double dx = obs[48] - obs[61], dy = obs[49] - obs[62], dz = obs[50] - obs[63];
-        t.goal_dist = std::sqrt(dx * dx + dy * dy + dz * dz);
-        const double qx = obs[68], qy = obs[69], qz = obs[70];
-        t.rot_dist = 2.0 * std::asin(std::min(std::sqrt(qx * qx + qy * qy + qz * qz), 1.0));
-        t.dist_rew = t.goal_dist * c.dist_reward_scale;
-        t.rot_rew = 1.0 / (std::abs(t.rot_dist) + c.rot_eps) * c.rot_reward_scale;
-        for (int j = 0; j < act_dim; ++j) t.action_penalty += static_cast<double>(action[j]) * action[j];
-        t.total = t.dist_rew + t.rot_rew + t.action_penalty * c.action_penalty_scale;
-        t.goal_reached = std::abs(t.rot_dist) <= c.success_tolerance;
-        if (t.goal_reached) t.total += c.reach_goal_bonus;
-        t.fell = t.goal_dist >= c.fall_distance;
-        if (t.fell) t.total += c.fall_penalty;
-        return t;
+        return in_hand::compute_hand_reward(c, c.success_tolerance, obs + 48, obs + 61, obs + 68, action, act_dim);
     }
 
     /// Ground-truth reward of reaching `obs` with `action`; the success signal is the number of
@@ -519,26 +504,7 @@ public:
     /// first two goals reached (half-way to the first and the first when only one is reached),
     /// and the last step; evenly spaced when no goal is reached. Fractions of the episode's steps.
     [[nodiscard]] std::vector<double> keyframe_fractions() const {
-        const auto& tr = last_trace_.empty() ? trace_ : last_trace_;
-        const int n = static_cast<int>(tr.size());
-        if (n < 4) return {0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0};
-        std::vector<int> reached;
-        for (int t = 0; t < n; ++t)
-            if (tr[static_cast<std::size_t>(t)].successes > (t ? tr[static_cast<std::size_t>(t - 1)].successes : 0)) reached.push_back(t);
-        const int last = n - 1;
-        int a = last / 3, b = 2 * last / 3;
-        if (reached.size() >= 2) {
-            a = reached[0];
-            b = reached[1];
-        } else if (reached.size() == 1) {
-            b = reached[0];
-            a = b / 2;
-        }
-        b = std::clamp(b, 2, last - 1);
-        a = std::clamp(a, 1, b - 1);
-        // Frame t of the picture is the state after step t (frame 0 = the reset state).
-        auto frac = [&](int t) { return static_cast<double>(t + 1) / n; };
-        return {0.0, frac(a), frac(b), 1.0};
+        return in_hand::goal_keyframes(last_trace_.empty() ? trace_ : last_trace_);
     }
     [[nodiscard]] render::camera_hint camera_hint() const {
         return {.azimuth_deg = 150, .elevation_deg = 45, .fov_y_deg = 30, .margin = 0.04,
@@ -593,15 +559,10 @@ public:
     }
 
     /// randomize_rotation(r0, r1) = quat_from_angle_axis(r0 pi, x) * quat_from_angle_axis(r1 pi, y).
-    static btQuaternion randomize_rotation(double r0, double r1) {
-        return btQuaternion(btVector3(1, 0, 0), r0 * pi) * btQuaternion(btVector3(0, 1, 0), r1 * pi);
-    }
+    static btQuaternion randomize_rotation(double r0, double r1) { return in_hand::randomize_rotation(r0, r1); }
 
 private:
-    struct progress_point {
-        float rot_dist;
-        int successes;
-    };
+    using progress_point = in_hand::progress_point;
     static constexpr int hand_group = 1, object_group = 2, goal_group = 4, ground_group = 8;
 
     /// Six coloured plates on the faces of the cube (c = 0) or of the goal cube (c = 1), as the

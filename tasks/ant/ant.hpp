@@ -49,7 +49,7 @@
 ///   of held bang-bang actions run clean (the ant still jumps 2-3 m: nv_ant's 15 N m on a 0.9 kg
 ///   body is that strong).
 /// - Joint limits are a speculative version of btMultiBodyJointLimitConstraint
-///   (`detail::speculative_joint_limit`; Bullet's own lets fast joints overshoot by a substep's
+///   (`speculative_joint_limit`, sim/bullet_world.hpp; Bullet's own lets fast joints overshoot by a substep's
 ///   travel and never corrects deep violations), and the links' explicit gyroscopic term is off
 ///   (on thin light capsules spun in the air it gains energy until the model explodes). PhysX bounds
 ///   such speeds itself (IsaacGym's AssetOptions.max_angular_velocity, 64 rad/s by default). What still goes wrong (a joint 0.3 rad past a limit or faster than
@@ -80,72 +80,6 @@
 #include <string_view>
 
 namespace elemental::tasks {
-
-namespace detail {
-
-/// Bullet's btMultiBodyJointLimitConstraint, made speculative. Bullet's own creates a limit row
-/// only once the joint is already past its limit, so a joint moving at omega overshoots by up to
-/// omega * dt before anything pushes back (0.5 rad for the Ant's 0.07 kg shins at 60 rad/s and
-/// 1/120 s), and with split impulses on, a violation deeper than 0.04 rad gets no positional
-/// correction at all: the Ant's joints then drift through their limits and the model explodes.
-/// This version adds a row as soon as the joint could reach the limit within the step, lets it
-/// approach the limit only as fast as it can reach it (J v >= -gap / dt, the speculative-contact
-/// rule), and corrects a violation with Baumgarte's erp in the same velocity solve.
-///
-/// `lean` (the default) sets a row up with sim/bullet_world.hpp's `fill_one_sided_limit_row`:
-/// Bullet's numbers without the second articulated-body pass its `fillMultiBodyConstraint` makes
-/// on a zero jacobian (tests/ant_test.cpp compares rollouts both ways).
-class speculative_joint_limit : public btMultiBodyJointLimitConstraint {
-public:
-    speculative_joint_limit(btMultiBody* body, int link, btScalar lower, btScalar upper, bool lean)
-        : btMultiBodyJointLimitConstraint(body, link, lower, upper), lean_(lean) {}
-
-    void createConstraintRows(btMultiBodyConstraintArray& rows, btMultiBodyJacobianData& data,
-                              const btContactSolverInfo& info) override {
-        if (m_numDofsFinalized != m_jacSizeBoth) finalizeMultiDof();
-        const btScalar q = m_bodyA->getJointPos(m_linkA);
-        setPosition(0, q - m_lowerBound);
-        setPosition(1, m_upperBound - q);
-        const btVector3 zero(0, 0, 0);
-        const btVector3 axis = quatRotate(m_bodyA->getLink(m_linkA).m_cachedWorldTransform.getRotation(),
-                                          m_bodyA->getLink(m_linkA).m_axes[0].m_topVec);
-        // Velocities here are already this step's unconstrained prediction, so a row whose limit
-        // the joint cannot reach within the step would stay at zero impulse: skip it (each row
-        // costs an articulated-body pass to set up). The margin (twice the travel, plus 0.1 rad)
-        // covers what contacts and the other rows do to this joint's velocity within the solve;
-        // with it, held bang-bang actions violate limits by no more than with every row kept,
-        // at twice the speed.
-        const btScalar qd = m_bodyA->getJointVel(m_linkA);
-        for (int row = 0; row < 2; ++row) {
-            const btScalar gap = getPosition(row); // > 0: inside the range
-            if (gap > 0 && 2 * std::abs(qd) * info.m_timeStep + btScalar(0.1) < gap) continue;
-            btMultiBodySolverConstraint& c = rows.expandNonInitializing();
-            c.m_orgConstraint = this;
-            c.m_orgDofIndex = row;
-            c.m_multiBodyA = m_bodyA;
-            c.m_multiBodyB = m_bodyB;
-            const btScalar rel_vel = lean_ ? fill_one_sided_limit_row(c, data, m_bodyA, m_linkA, jacobianA(row),
-                                                                      jacobianB(row), m_maxAppliedImpulse)
-                                           : fillMultiBodyConstraint(c, data, jacobianA(row), jacobianB(row), zero, zero,
-                                                                     zero, zero, 0, info, 0, m_maxAppliedImpulse);
-            const btScalar direction = row ? -1 : 1;
-            c.m_contactNormal1.setZero();
-            c.m_contactNormal2.setZero();
-            c.m_relpos1CrossNormal = direction * axis;
-            c.m_relpos2CrossNormal = -direction * axis;
-            btScalar velocity_error = -rel_vel, positional_error = 0;
-            if (gap > 0) velocity_error -= gap / info.m_timeStep;
-            else positional_error = -gap * info.m_erp / info.m_timeStep;
-            c.m_rhs = (positional_error + velocity_error) * c.m_jacDiagABInv;
-            c.m_rhsPenetration = 0;
-        }
-    }
-
-private:
-    bool lean_;
-};
-
-} // namespace detail
 
 /// Every constant of the task, with the reference value (Ant.yaml, nv_ant.xml) as default.
 struct ant_config {
@@ -179,7 +113,7 @@ struct ant_config {
     double armature = 0.05;      ///< kg m^2 added about each joint axis (nv_ant.xml: 0.01, see the file comment)
     double friction = 1.0;       ///< of the ground and of every link (Bullet multiplies them)
     /// Joint-limit rows set up with one articulated-body pass instead of Bullet's two (the same
-    /// numbers; detail::speculative_joint_limit). false: Bullet's fillMultiBodyConstraint.
+    /// numbers; sim/bullet_world.hpp's speculative_joint_limit). false: Bullet's fillMultiBodyConstraint.
     bool lean_limit_rows = true;
     double max_joint_speed = 100.0; ///< rad/s; faster (or 0.3 rad past a limit) is a physics blow-up
     bullet_settings physics{};
@@ -535,7 +469,7 @@ private:
         body_->setUseGyroTerm(false);
         for (int j = 0; j < act_dim; ++j)
             world_.add_constraint(
-                std::make_unique<detail::speculative_joint_limit>(body_, j, lower_[j], upper_[j], cfg_.lean_limit_rows));
+                std::make_unique<speculative_joint_limit>(body_, j, lower_[j], upper_[j], cfg_.lean_limit_rows));
 
         auto* torso_shape = world_.own(std::make_unique<btSphereShape>(torso_radius));
         auto* thigh_shape = world_.own(std::make_unique<btCapsuleShapeX>(limb_radius, thigh_length));

@@ -264,14 +264,43 @@ inline btScalar fill_one_sided_limit_row(btMultiBodySolverConstraint& c, btMulti
     return rel_vel;
 }
 
-/// A joint limit as two speculative unilateral rows (the rule of tasks/ant's own limits): a row
-/// exists as soon as the joint could reach its limit within the step, lets the joint approach
-/// the limit no faster than closes the gap in one step (J v >= -gap / dt), and pushes a violation
-/// out with Baumgarte's erp in the same velocity solve. Bullet's own
-/// btMultiBodyJointLimitConstraint acts only once the joint is past the limit and, with split
-/// impulses on, drops the correction of violations deeper than 0.04 rad: here the passive hips,
-/// driven through the closed loop, then overshoot by 0.2 rad and the solver tears the feet from
-/// their anchors fighting back.
+/// The speculative rule of the unilateral rows below: a row is needed once its gap (> 0: inside
+/// the allowed range) could close within the step. Velocities at row set-up are already the step's
+/// unconstrained prediction, so a row whose bound cannot be reached would stay at zero impulse;
+/// the margin (twice the step's travel plus 0.1 rad) covers what contacts and the other rows do
+/// to the speed within the solve (each skipped row saves an articulated-body pass).
+inline bool speculative_row_needed(btScalar gap, btScalar speed, btScalar dt) {
+    return gap <= 0 || 2 * std::abs(speed) * dt + btScalar(0.1) >= gap;
+}
+
+/// Finishes a speculative unilateral row set up with its jacobian (`rel_vel` = J v): the row's
+/// axis for Bullet's bookkeeping (`direction` = +-1 times the joint's world axis), and a right-hand
+/// side that lets the gap close no faster than within one step (J v >= -gap / dt) and pushes a
+/// violation (gap < 0) out with Baumgarte's erp in the same velocity solve.
+inline void finish_speculative_row(btMultiBodySolverConstraint& c, btScalar gap, btScalar rel_vel, const btVector3& direction,
+                                   const btContactSolverInfo& info) {
+    c.m_contactNormal1.setZero();
+    c.m_contactNormal2.setZero();
+    c.m_relpos1CrossNormal = direction;
+    c.m_relpos2CrossNormal = -direction;
+    btScalar velocity_error = -rel_vel, positional_error = 0;
+    if (gap > 0) velocity_error -= gap / info.m_timeStep;
+    else positional_error = -gap * info.m_erp / info.m_timeStep;
+    c.m_rhs = (positional_error + velocity_error) * c.m_jacDiagABInv;
+    c.m_rhsPenetration = 0;
+}
+
+/// A joint limit as two speculative unilateral rows (`speculative_row_needed`,
+/// `finish_speculative_row`): a row exists as soon as the joint could reach its limit within the
+/// step, lets the joint approach the limit no faster than closes the gap in one step
+/// (J v >= -gap / dt), and pushes a violation out with Baumgarte's erp in the same velocity solve.
+/// Bullet's own btMultiBodyJointLimitConstraint creates a row only once the joint is past its
+/// limit, so a joint moving at omega overshoots by up to omega dt before anything pushes back (0.5
+/// rad for the Ant's 0.07 kg shins at 60 rad/s and 1/120 s), and with split impulses on it drops
+/// the correction of violations deeper than 0.04 rad: the Ant's joints then drift through their
+/// limits and the model explodes, and BallBalance's passive hips, driven through the closed loop,
+/// overshoot by 0.2 rad and the solver tears the feet from their anchors fighting back. A skipped
+/// row's stored impulse is zeroed, so a warm start never carries an old one into a later activation.
 ///
 /// `lean` (the default): rows set up by `fill_one_sided_limit_row`, the same numbers at one
 /// articulated-body pass instead of two; false: Bullet's `fillMultiBodyConstraint`.
@@ -291,9 +320,8 @@ public:
                                           m_bodyA->getLink(m_linkA).m_axes[0].m_topVec);
         for (int row = 0; row < 2; ++row) {
             const btScalar gap = getPosition(row); // > 0: inside the range
-            // Far from the limit (more than twice the step's travel plus 0.1 rad): no row, and
-            // nothing for the warm start to carry into a later activation.
-            if (gap > 0 && 2 * std::abs(qd) * info.m_timeStep + btScalar(0.1) < gap) {
+            // Far from the limit: no row, and nothing for the warm start to carry into a later activation.
+            if (!speculative_row_needed(gap, qd, info.m_timeStep)) {
                 internalSetAppliedImpulse(row, 0);
                 continue;
             }
@@ -306,16 +334,7 @@ public:
                 lean_ ? fill_one_sided_limit_row(c, data, m_bodyA, m_linkA, jacobianA(row), jacobianB(row), m_maxAppliedImpulse)
                       : fillMultiBodyConstraint(c, data, jacobianA(row), jacobianB(row), zero, zero, zero, zero, 0, info, 0,
                                                 m_maxAppliedImpulse);
-            const btScalar direction = row ? -1 : 1;
-            c.m_contactNormal1.setZero();
-            c.m_contactNormal2.setZero();
-            c.m_relpos1CrossNormal = direction * axis;
-            c.m_relpos2CrossNormal = -direction * axis;
-            btScalar velocity_error = -rel_vel, positional_error = 0;
-            if (gap > 0) velocity_error -= gap / info.m_timeStep;
-            else positional_error = -gap * info.m_erp / info.m_timeStep;
-            c.m_rhs = (positional_error + velocity_error) * c.m_jacDiagABInv;
-            c.m_rhsPenetration = 0;
+            finish_speculative_row(c, gap, rel_vel, (row ? -1 : 1) * axis, info);
         }
     }
 
@@ -396,7 +415,7 @@ public:
                                           m_bodyA->getLink(m_linkA).m_axes[0].m_topVec);
         for (int row = 0; row < 2; ++row) {
             const btScalar gap = row ? upper_ - e : e - lower_; // > 0: inside the window
-            if (gap > 0 && 2 * std::abs(ed) * info.m_timeStep + btScalar(0.1) < gap) {
+            if (!speculative_row_needed(gap, ed, info.m_timeStep)) {
                 internalSetAppliedImpulse(row, 0);
                 continue;
             }
@@ -404,16 +423,7 @@ public:
             c.m_orgConstraint = this;
             c.m_orgDofIndex = row;
             const btScalar rel_vel = fill_one_sided_limit_row(c, data, m_bodyA, m_linkA, jacobianA(row), jacobianB(row), m_maxAppliedImpulse);
-            const btScalar direction = row ? -1 : 1;
-            c.m_contactNormal1.setZero();
-            c.m_contactNormal2.setZero();
-            c.m_relpos1CrossNormal = direction * axis;
-            c.m_relpos2CrossNormal = -direction * axis;
-            btScalar velocity_error = -rel_vel, positional_error = 0;
-            if (gap > 0) velocity_error -= gap / info.m_timeStep;
-            else positional_error = -gap * info.m_erp / info.m_timeStep;
-            c.m_rhs = (positional_error + velocity_error) * c.m_jacDiagABInv;
-            c.m_rhsPenetration = 0;
+            finish_speculative_row(c, gap, rel_vel, (row ? -1 : 1) * axis, info);
         }
     }
 
