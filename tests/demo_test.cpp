@@ -484,3 +484,51 @@ TEST_CASE("Ant's demonstrations: this program and the command write the same byt
         CHECK(slurp(here / f) == slurp(there / f));
     }
 }
+
+TEST_CASE("picture choice: first, an index, best (highest success, then longest) and longest (then highest success); a bad name throws") {
+    CHECK(demo::picture_choice::parse("first", "x").kind == demo::picture_choice::index);
+    CHECK(demo::picture_choice::parse("first", "x").which == 0);
+    CHECK(demo::picture_choice::parse("3", "x").which == 3);
+    CHECK(demo::picture_choice::parse("best", "x").kind == demo::picture_choice::best);
+    CHECK(demo::picture_choice::parse("longest", "x").kind == demo::picture_choice::longest);
+    for (const std::string bad : {"", "-1", "2x", "worst"}) {
+        CAPTURE(bad);
+        try {
+            (void)demo::picture_choice::parse(bad, "--picture-of");
+            FAIL("a bad choice must throw");
+        } catch (const config_error& e) {
+            CHECK(std::string(e.what()).find("--picture-of = \"" + bad + "\"") != std::string::npos);
+        }
+    }
+    // Random Cartpole episodes of different lengths: longest picks the longest; on an
+    // episode-length task best is the same one. The picture is that trajectory's: recording it
+    // by its index draws the same image.
+    rollout_options ro;
+    ro.num_demos = 4;
+    ro.seed = 5;
+    demo::visual_options vo;
+    vo.width = vo.height = 96;
+    const auto rec = demo::record_demos<tasks::cartpole>({}, random_policy(2), ro, vo, demo::picture_choice::parse("longest", "x"));
+    int longest = 0;
+    for (int i = 1; i < rec.demos.size(); ++i)
+        if (rec.demos.trajectories[static_cast<std::size_t>(i)].length() > rec.demos.trajectories[static_cast<std::size_t>(longest)].length())
+            longest = i;
+    MESSAGE("lengths " << rec.demos.trajectories[0].length() << " " << rec.demos.trajectories[1].length() << " "
+                       << rec.demos.trajectories[2].length() << " " << rec.demos.trajectories[3].length() << ", pictured " << rec.pictured);
+    CHECK(rec.pictured == longest);
+    const auto by_index = demo::record_demos<tasks::cartpole>({}, random_policy(2), ro, vo, {demo::picture_choice::index, longest});
+    CHECK(by_index.picture.rgba == rec.picture.rgba);
+    CHECK(demo::record_demos<tasks::cartpole>({}, random_policy(2), ro, vo, demo::picture_choice::parse("best", "x")).pictured == longest);
+    // A hand-built set of a mean-per-step task: best is the highest mean, longest the longest.
+    demo_set d;
+    d.success = success_kind::mean_per_step;
+    for (const auto& [len, value] : std::vector<std::pair<int, float>>{{5, -1.0f}, {9, -2.0f}, {3, -0.5f}, {9, -1.5f}}) {
+        demo_trajectory t;
+        t.obs.setZero(1, len);
+        t.success = Eigen::VectorXf::Constant(len, value);
+        d.trajectories.push_back(t);
+    }
+    CHECK(demo::picture_choice::parse("best", "x").pick(d) == 2);
+    CHECK(demo::picture_choice::parse("longest", "x").pick(d) == 3); // 9 steps twice: the higher success
+    CHECK(demo::picture_choice::parse("1", "x").pick(d) == 1);
+}

@@ -2,11 +2,14 @@
 // iteration, one sample, one IRL step of two PPO epochs on 128 worlds, 8 evaluation worlds): the
 // run completes, demonstrates with the task's committed expert (Humanoid: a random policy's
 // demonstrations, given with --demos as a user's own would be) and writes a summary whose success is the
-// task's metric and in its range. `elemental tasks -v` lists them with their layouts.
+// task's metric and in its range. `elemental tasks -v` lists them with their layouts. `--picture-of
+// longest` (demos) and `--demo-picture-of longest` (run) picture the longest demonstration.
 #include "task_cli_helpers.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <vector>
 
 namespace fs = std::filesystem;
 using elemental::json;
@@ -73,4 +76,38 @@ TEST_CASE("elemental run --task humanoid completes at a smoke budget on a random
     MESSAGE("humanoid smoke run: success (mean forward progress, m/s) " << success);
     CHECK(std::isfinite(success));
     CHECK(std::abs(success) < 5.0);
+}
+
+TEST_CASE("elemental demos --picture-of longest and run --demo-picture-of longest: the picture shows the longest demonstration") {
+    REQUIRE_MESSAGE(!cli.empty(), "the elemental command is built with the tests");
+    // Anymal's expert falls early in some of its demonstrations (seed 1: trajectory 0 does).
+    const auto dir = scratch("anymal_demos_picture_of");
+    REQUIRE(run({cli, "demos", "--task", "anymal", "--num", "5", "--seed", "1", "--picture-of", "longest", "--no-random-demo", "--out",
+                 (dir / "demos").string()},
+                dir / "demos.log") == 0);
+    const std::string out = elemental::read_file(dir / "demos.log");
+    const json meta = elemental::read_json_file(dir / "demos" / "demos.json");
+    const auto lengths = meta.at("episode_lengths").get<std::vector<int>>();
+    const auto success = meta.at("success").at("per_trajectory").get<std::vector<double>>();
+    // the most steps; among equals the highest success
+    int longest = 0;
+    for (int i = 1; i < static_cast<int>(lengths.size()); ++i) {
+        const auto si = static_cast<std::size_t>(i), sl = static_cast<std::size_t>(longest);
+        if (lengths[si] > lengths[sl] || (lengths[si] == lengths[sl] && success[si] > success[sl])) longest = i;
+    }
+    CHECK(lengths[static_cast<std::size_t>(longest)] > lengths[0]); // trajectory 0 falls: the choice matters here
+    MESSAGE("anymal expert demonstrations (seed 1): " << out);
+    CHECK(out.find("trajectory " + std::to_string(longest) + ")") != std::string::npos);
+    CHECK(elemental::read_file(dir / "demos" / "text_demo.txt").find("a demonstration of " + std::to_string(lengths[static_cast<std::size_t>(longest)]) + " steps") !=
+          std::string::npos);
+    CHECK(run({cli, "demos", "--task", "anymal", "--num", "2", "--picture-of", "worst", "--out", (dir / "bad").string()}, dir / "bad.log") == 2);
+    CHECK(elemental::read_file(dir / "bad.log").find("--picture-of = \"worst\"") != std::string::npos);
+    // The run's setting: recorded in its config, and its text demonstration is of the longest.
+    const json s = smoke_run("anymal", json{{"max_episode_length", 250}}, {"--demo-picture-of", "longest"}, "picture_of");
+    CHECK(s.at("task") == "anymal");
+    const fs::path rdir = fs::temp_directory_path() / ("elemental_task_cli_" + std::to_string(::getpid()) + "_anymal_picture_of") / "run";
+    CHECK(elemental::read_json_file(rdir / "config.json").at("run").at("demo_picture_of") == "longest");
+    const auto run_lengths = elemental::read_json_file(rdir / "demos" / "demos.json").at("episode_lengths").get<std::vector<int>>();
+    CHECK(elemental::read_file(rdir / "text_demo.txt").find("a demonstration of " + std::to_string(*std::max_element(run_lengths.begin(), run_lengths.end())) + " steps") !=
+          std::string::npos);
 }

@@ -65,7 +65,8 @@ inline policy_fn policy_from_argument(const std::string& arg, const task_spec& s
 struct demos_options {
     std::string task, out, config, policy;
     std::string actions = "mean";
-    int num = 5, pictured = 0, width = 512, height = 512, frames = 8, supersample = 2;
+    int num = 5, width = 512, height = 512, frames = 8, supersample = 2;
+    std::string picture_of = "0"; ///< a trajectory index, first, best or longest (demo::picture_choice)
     std::uint64_t seed = 1;
     bool no_random = false;
 };
@@ -85,9 +86,9 @@ void demos_for(const demos_options& o) {
     ro.seed = o.seed;
     ro.action_mode = o.actions;
     ro.policy_name = o.policy.empty() ? "tasks/" + o.task + "/expert.json" : o.policy;
-    if (o.pictured >= o.num)
-        throw config_error("elemental.config.range", "--picture-of " + std::to_string(o.pictured) +
-                                                         " must be below --num " + std::to_string(o.num));
+    const demo::picture_choice choice = demo::picture_choice::parse(o.picture_of, "--picture-of");
+    if (choice.kind == demo::picture_choice::index && choice.which >= o.num)
+        throw config_error("elemental.config.range", "--picture-of " + o.picture_of + " must be below --num " + std::to_string(o.num));
     demo::visual_options vo;
     vo.width = o.width;
     vo.height = o.height;
@@ -95,11 +96,11 @@ void demos_for(const demos_options& o) {
     vo.supersample = o.supersample;
 
     const policy_fn policy = policy_from_argument(policy_arg, spec, o.actions, o.seed);
-    const auto rec = demo::record_demos<W>(cfg, policy, ro, vo, o.pictured);
+    const auto rec = demo::record_demos<W>(cfg, policy, ro, vo, choice);
     const fs::path out(o.out);
     save_demos(out, rec.demos);
     render::write_png(out / "visual_demo.png", rec.picture);
-    write_file_atomic(out / "text_demo.txt", demo::text_demo(rec.demos, o.pictured));
+    write_file_atomic(out / "text_demo.txt", demo::text_demo(rec.demos, rec.pictured));
     if (!o.no_random)
         render::write_png(out / "random_visual_demo.png",
                           demo::picture_of_policy<W>(cfg, random_policy(o.seed), o.seed, vo));
@@ -111,7 +112,7 @@ void demos_for(const demos_options& o) {
     std::cout << "\n  mean return " << st.mean_return << ", " << spec.success_name << " " << st.mean_success
               << "\n  visual demo: " << (out / "visual_demo.png").string() << " ("
               << (spec.visual == visual_demo_kind::superimposed ? "superimposed" : "keyframes") << ", trajectory "
-              << o.pictured << ")\n  "
+              << rec.pictured << ")\n  "
               << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s\n";
 }
 
@@ -126,7 +127,8 @@ inline void register_demos(CLI::App& app) {
     cmd->add_option("--actions", o->actions, "mean (deterministic) or sample")->check(CLI::IsMember({"mean", "sample"}));
     cmd->add_option("-n,--num", o->num, "Number of demonstrations")->check(CLI::Range(1, 10000));
     cmd->add_option("-s,--seed", o->seed, "Seed");
-    cmd->add_option("--picture-of", o->pictured, "Which demonstration the visual demo shows")->check(CLI::NonNegativeNumber);
+    cmd->add_option("--picture-of", o->picture_of,
+                    "Which demonstration the visual demo shows: an index (default 0), first, best (highest success) or longest");
     cmd->add_option("--width", o->width, "Picture width (px)")->check(CLI::Range(16, 4096));
     cmd->add_option("--height", o->height, "Picture height (px)")->check(CLI::Range(16, 4096));
     cmd->add_option("--frames", o->frames, "Poses in a superimposed picture")->check(CLI::Range(1, 64));

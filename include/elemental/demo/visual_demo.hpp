@@ -21,7 +21,9 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <exception>
 #include <optional>
+#include <string>
 #include <vector>
 
 namespace elemental::demo {
@@ -229,25 +231,65 @@ struct demos_with_picture {
     int pictured = 0; ///< which trajectory the picture shows
 };
 
-/// Rolls out `ro.num_demos` demonstrations of `World` under `policy` and draws trajectory
-/// `pictured` of them (DESIGN.md: the visual demonstration is a picture of a demonstration).
+/// Which demonstration a picture shows: a trajectory index, or one chosen from the outcomes.
+struct picture_choice {
+    enum kind_t { index, best, longest } kind = index;
+    int which = 0; ///< kind index: the trajectory
+    /// "first" (trajectory 0), "best" (the highest success, demo_set::success_of; the longest among
+    /// equals), "longest" (the most steps; the highest success among equals), or an index "N".
+    /// `what` names the setting in the error (a flag or a config key).
+    static picture_choice parse(const std::string& s, const std::string& what) {
+        if (s == "first") return {};
+        if (s == "best") return {best, 0};
+        if (s == "longest") return {longest, 0};
+        std::size_t used = 0;
+        int n = -1;
+        try {
+            n = std::stoi(s, &used);
+        } catch (const std::exception&) {
+            used = 0;
+        }
+        if (used != s.size() || s.empty() || n < 0)
+            throw config_error("elemental.config.choice", what + " = \"" + s + "\" is not first, best, longest or a trajectory index");
+        return {index, n};
+    }
+    /// The trajectory of `d` this choice picks.
+    [[nodiscard]] int pick(const demo_set& d) const {
+        if (kind == index) return which;
+        int at = 0;
+        for (int i = 1; i < d.size(); ++i) {
+            const double s = d.success_of(i), s0 = d.success_of(at);
+            const int l = d.trajectories[static_cast<std::size_t>(i)].length(), l0 = d.trajectories[static_cast<std::size_t>(at)].length();
+            const bool better = kind == best ? (s > s0 || (s == s0 && l > l0)) : (l > l0 || (l == l0 && s > s0));
+            if (better) at = i;
+        }
+        return at;
+    }
+};
+
+/// Rolls out `ro.num_demos` demonstrations of `World` under `policy` and draws the one `choice`
+/// picks (DESIGN.md: the visual demonstration is a picture of a demonstration; the default is
+/// trajectory 0).
 template <class World>
 demos_with_picture record_demos(const typename World::config& cfg, const policy_fn& policy,
-                                const rollout_options& ro, const visual_options& vo, int pictured = 0) {
+                                const rollout_options& ro, const visual_options& vo, picture_choice choice = {}) {
     if (ro.num_demos < 1)
         throw config_error("elemental.config.range", "demos.num_demos = " + std::to_string(ro.num_demos) + " must be >= 1");
-    if (pictured < 0 || pictured >= ro.num_demos)
-        throw config_error("elemental.config.range", "pictured trajectory " + std::to_string(pictured) + " of " +
+    if (choice.kind == picture_choice::index && (choice.which < 0 || choice.which >= ro.num_demos))
+        throw config_error("elemental.config.range", "pictured trajectory " + std::to_string(choice.which) + " of " +
                                                          std::to_string(ro.num_demos));
     vec_env<World> env(cfg, {.num_envs = ro.num_demos, .threads = ro.threads, .seed = ro.seed});
-    std::vector<render::scene_snapshot> frames;
+    // Snapshots of the trajectory to draw, or of every one when the choice waits for the outcomes.
+    const bool all = choice.kind != picture_choice::index;
+    std::vector<std::vector<render::scene_snapshot>> frames(static_cast<std::size_t>(all ? ro.num_demos : 1));
     demos_with_picture out;
-    out.pictured = pictured;
     out.demos = rollout_demos(env, policy, ro, [&](const vec_env<World>& e, int i, int) {
-        if (i == pictured) frames.push_back(render::snapshot_of(e.world(i)));
+        if (all) frames[static_cast<std::size_t>(i)].push_back(render::snapshot_of(e.world(i)));
+        else if (i == choice.which) frames[0].push_back(render::snapshot_of(e.world(i)));
     });
-    const World& w = env.world(pictured);
-    out.picture = compose_picture(frames, vo.kind.value_or(env.spec().visual),
+    out.pictured = choice.pick(out.demos);
+    const World& w = env.world(out.pictured);
+    out.picture = compose_picture(frames[all ? static_cast<std::size_t>(out.pictured) : 0], vo.kind.value_or(env.spec().visual),
                                   vo.camera.value_or(render::camera_hint_of(w)), keyframes_of(w, vo.keyframes), vo);
     return out;
 }

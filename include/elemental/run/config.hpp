@@ -33,6 +33,10 @@ struct run_settings {
     double max_cost = 0;              ///< USD; 0 = no cap
     std::string demos;                ///< a dataset directory of the user's (demo/dataset.hpp format); "" = the expert's
     std::string demo_picture;         ///< the picture of those demonstrations (PNG); "" = none
+    /// Which of the expert's demonstrations the run's picture (and text demonstration) shows:
+    /// first (trajectory 0, the default), best or longest (demo::picture_choice). An addition of
+    /// ours: the paper does not say which demonstration its picture shows.
+    std::string demo_picture_of = "first";
     /// Adds the observation layout block (named index ranges, failure limits) to the model's
     /// prompts: an addition of ours, off by default (the paper's prompt has the observation code,
     /// the task text and the demonstration).
@@ -51,6 +55,10 @@ struct run_settings {
             string_field<C>("demos", &C::demos, {}, "Your own demonstrations: a dataset directory (README, Demonstrations)", "demos"),
             string_field<C>("demo_picture", &C::demo_picture, {}, "A PNG picture of those demonstrations (the visual input)",
                             "demo-picture"),
+            string_field<C>("demo_picture_of", &C::demo_picture_of, {"first", "best", "longest"},
+                            "Addition of ours: which expert demonstration the picture shows: first (default), best "
+                            "(highest success) or longest",
+                            "demo-picture-of"),
             bool_field<C>("prompt_layout", &C::prompt_layout,
                           "Addition of ours: also give the model the observation layout block (named index ranges)",
                           "prompt-layout"),
@@ -63,6 +71,7 @@ struct run_settings {
         // Absent unless used, so that a run on the expert's demonstrations keeps its config.
         if (demos.empty()) j.erase("demos");
         if (demo_picture.empty()) j.erase("demo_picture");
+        if (demo_picture_of == "first") j.erase("demo_picture_of");
         return j;
     }
     [[nodiscard]] elemental::demo_input input() const {

@@ -227,6 +227,7 @@ private:
     demo_set load_or_make_demos() {
         if (dir_.exists("demos/demos.json")) return load_demos(dir_.path("demos"), spec_);
         demo_set d;
+        int pictured = 0; // the demonstration the picture and the text demonstration show
         const std::uint64_t seed = derive_seed(lcfg_.seed, run_seeds::demos);
         if (!run_.demos.empty()) {
             d = load_demos(run_.demos, spec_);
@@ -246,8 +247,10 @@ private:
             ro.seed = seed;
             ro.policy_name = expert.string();
             if constexpr (RenderableWorld<W>) {
-                auto rec = demo::record_demos<W>(tcfg_, policy_from(std::move(p), "mean", ro.seed), ro, demo::visual_options{});
+                auto rec = demo::record_demos<W>(tcfg_, policy_from(std::move(p), "mean", ro.seed), ro, demo::visual_options{},
+                                                 demo::picture_choice::parse(run_.demo_picture_of, "run.demo_picture_of"));
                 d = std::move(rec.demos);
+                pictured = rec.pictured;
                 dir_.write("demo.png", render::encode_png(rec.picture));
             } else {
                 d = rollout_demos<W>(tcfg_, policy_from(std::move(p), "mean", ro.seed), ro);
@@ -257,7 +260,7 @@ private:
         if constexpr (RenderableWorld<W>)
             dir_.write("random_demo.png",
                        render::encode_png(demo::picture_of_policy<W>(tcfg_, random_policy(seed), seed, demo::visual_options{})));
-        dir_.write("text_demo.txt", demo::text_demo(d));
+        dir_.write("text_demo.txt", demo::text_demo(d, pictured));
         return d;
     }
 
