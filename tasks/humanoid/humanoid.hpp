@@ -103,7 +103,6 @@
 
 namespace elemental::tasks {
 
-
 /// Every constant of the task, with the reference value (humanoid.py, Humanoid.yaml,
 /// nv_humanoid.xml) as default.
 struct humanoid_config {
@@ -774,8 +773,7 @@ private:
         // fast in the air it gains energy (tasks/ant).
         body_->setUseGyroTerm(false);
         for (int j = 0; j < num_dofs; ++j) {
-            auto l = std::make_unique<islanded<speculative_joint_limit>>(body_, j, lower_[j], upper_[j],
-                                                                                 cfg_.lean_limit_rows);
+            auto l = std::make_unique<islanded<speculative_joint_limit>>(body_, j, lower_[j], upper_[j], cfg_.lean_limit_rows);
             l->finalizeMultiDof(); // allocates the rows' impulse slots, which reset clears
             limits_[static_cast<std::size_t>(j)] = l.get();
             world_.add_constraint(std::move(l));

@@ -18,10 +18,10 @@
 #include <elemental/render/scene.hpp>
 
 #include <algorithm>
+#include <exception>
 #include <functional>
 #include <limits>
 #include <memory>
-#include <exception>
 #include <optional>
 #include <string>
 #include <vector>

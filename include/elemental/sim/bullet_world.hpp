@@ -345,26 +345,24 @@ private:
     bool lean_;
 };
 
-
-/// A multibody constraint whose simulation island is found through the nearest collider up the
-/// chain. Bullet files a multibody constraint under the island of its link's collider, or its
+/// The simulation island of a multibody constraint on `link`, found through the nearest collider up
+/// the chain. Bullet files a multibody constraint under the island of its link's collider, or its
 /// parent link's; a joint between links without colliders (Humanoid's hip_z between two massless
 /// links, ShadowHand's knuckles) gets -1 for both, and the world then never solves its rows: the
 /// joint passes its limits freely and its drive does nothing.
+inline int island_of(const btMultiBody* b, int link) {
+    if (!b) return -1;
+    while (link >= 0 && !b->getLink(link).m_collider) link = b->getParent(link);
+    const btCollisionObject* c = link >= 0 ? b->getLink(link).m_collider : b->getBaseCollider();
+    return c ? c->getIslandTag() : -1;
+}
+/// `Constraint` filed under the island `island_of` finds.
 template <class Constraint>
 class islanded : public Constraint {
 public:
     using Constraint::Constraint;
-    int getIslandIdA() const override { return island(this->m_bodyA, this->m_linkA); }
-    int getIslandIdB() const override { return island(this->m_bodyB, this->m_linkB); }
-
-private:
-    static int island(const btMultiBody* b, int link) {
-        if (!b) return -1;
-        while (link >= 0 && !b->getLink(link).m_collider) link = b->getParent(link);
-        const btCollisionObject* c = link >= 0 ? b->getLink(link).m_collider : b->getBaseCollider();
-        return c ? c->getIslandTag() : -1;
-    }
+    int getIslandIdA() const override { return island_of(this->m_bodyA, this->m_linkA); }
+    int getIslandIdB() const override { return island_of(this->m_bodyB, this->m_linkB); }
 };
 
 /// Two revolute joints a and b of one multibody held to lower <= q_a - ratio q_b <= upper: a fixed
@@ -396,8 +394,8 @@ public:
             ja[b] = -sign * ratio_;
         }
     }
-    int getIslandIdA() const override { return island(); }
-    int getIslandIdB() const override { return island(); }
+    int getIslandIdA() const override { return island_of(m_bodyA, m_linkA); }
+    int getIslandIdB() const override { return island_of(m_bodyA, m_linkA); }
     void debugDraw(btIDebugDraw*) override {}
 
     /// q_a - ratio q_b.
@@ -428,13 +426,6 @@ public:
     }
 
 private:
-    int island() const {
-        int link = m_linkA;
-        while (link >= 0 && !m_bodyA->getLink(link).m_collider) link = m_bodyA->getParent(link);
-        const btCollisionObject* c = link >= 0 ? m_bodyA->getLink(link).m_collider : m_bodyA->getBaseCollider();
-        return c ? c->getIslandTag() : -1;
-    }
-
     int link_b_;
     btScalar ratio_, lower_, upper_;
 };
