@@ -485,7 +485,7 @@ TEST_CASE("Ant's demonstrations: this program and the command write the same byt
     }
 }
 
-TEST_CASE("picture choice: first, an index, best (highest success, then longest) and longest (then highest success); a bad name throws") {
+TEST_CASE("picture choice: first, an index, best (highest success, then longest) and longest (then highest success), a bad name throws") {
     CHECK(demo::picture_choice::parse("first", "x").kind == demo::picture_choice::index);
     CHECK(demo::picture_choice::parse("first", "x").which == 0);
     CHECK(demo::picture_choice::parse("3", "x").which == 3);

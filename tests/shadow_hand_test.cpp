@@ -126,7 +126,7 @@ TEST_CASE("config.json: ShadowHandPPO.yaml's settings (widths halved, 4 minibatc
     CHECK(j.at("train").at("num_envs").get<int>() * p.horizon == 4 * p.minibatch_size);
 }
 
-TEST_CASE("model: wrist, knuckles, fingertips and joint axes where robots.md 8.7 puts them; 24 links, masses of the MJCF") {
+TEST_CASE("model: wrist, knuckles, fingertips and joint axes where robots.md 8.7 puts them, 24 links, masses of the MJCF") {
     const tasks::shadow_hand_config cfg;
     shadow_hand w(cfg, shadow_hand::make_spec(cfg));
     open_hand_start(w);
