@@ -58,9 +58,9 @@
 ///   with parallel axes see it too (PhysX and MuJoCo add it to the joint-space diagonal only): a
 ///   finger's J2 carries 0.003 of armature, WRJ0 (its axis parallel to the fingers' J2-J0,
 ///   partly to the thumb's and LFJ4's) about 0.019 instead of 0.005. The finger drives are
-///   overdamped either way (response time about kd / kp = 0.1 s); WRJ0's damping ratio (kd / 2 sqrt(kp I), I about 0.009 kg m^2 with the
-///   reference's armature, 0.023 with ours) falls from about 1.2 to about 0.7: it settles with a
-///   small overshoot.
+///   overdamped either way (response time about kd / kp = 0.1 s); WRJ0's damping ratio
+///   kd / (2 sqrt(kp I)), with I about 0.009 kg m^2 under the reference's armature and 0.023 under
+///   ours, falls from about 1.2 to about 0.7: it settles with a small overshoot.
 /// - Drives: PhysX position drives are implicit; here each is one soft row in Bullet's multibody
 ///   solver (sim/bullet_world.hpp's `implicit_pd_drive`, backward-Euler PD) capped at the
 ///   actuator's forcerange (the cap bounds spring and damper together; MuJoCo caps the actuator's
