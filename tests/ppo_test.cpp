@@ -10,6 +10,8 @@
 #include <sys/wait.h>
 
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -258,6 +260,48 @@ TEST_CASE("to_json / from_json round trip, bad policy files are io_errors naming
     bad = j;
     bad["config"]["gamma"] = 7;
     CHECK_THROWS_WITH_AS(ppo::from_json(bad), doctest::Contains("ppo.gamma"), config_error);
+}
+
+TEST_CASE("the policy file writes each float in its shortest form and reads back the same bits") {
+    cartpole_env env({}, {.num_envs = 32, .threads = 1, .seed = 1});
+    ppo p(4, 1, {}, 1);
+    p.train(env, gt_reward, {2});
+    p.log_std()[0] = 0.1f; // a float whose exact double value needs 17 digits
+    const std::string text = p.to_json().dump();
+    const ppo q = ppo::from_json(json::parse(text));
+    auto same_bits = [](const float* a, const float* b, Eigen::Index n) {
+        return std::equal(a, a + n, b, [](float x, float y) { return std::bit_cast<std::uint32_t>(x) == std::bit_cast<std::uint32_t>(y); });
+    };
+    for (int l = 0; l < p.actor().num_layers(); ++l) {
+        CHECK(same_bits(p.actor().weight(l).data(), q.actor().weight(l).data(), p.actor().weight(l).size()));
+        CHECK(same_bits(p.critic().weight(l).data(), q.critic().weight(l).data(), p.critic().weight(l).size()));
+        CHECK(same_bits(p.actor().bias(l).data(), q.actor().bias(l).data(), p.actor().bias(l).size()));
+    }
+    CHECK(same_bits(p.log_std().data(), q.log_std().data(), 1));
+    const json written = json::parse(text);
+    CHECK(written["log_std"][0].dump() == "0.1");
+    // Weights are written with the digits a float needs (at most 9 significant ones), not the 17
+    // of its double value. The JSON writer's Grisu2 is not always shortest: about 0.2% of these
+    // doubles come out with 17 digits (still the same double, so the same float).
+    std::size_t longest = 0, count = 0, long_ones = 0;
+    for (const auto& layer : written["actor"])
+        for (const auto& row : layer["weight"])
+            for (const auto& v : row) {
+                std::string d = v.dump();
+                if (const auto e = d.find_first_of("eE"); e != std::string::npos) d.resize(e);
+                std::size_t digits = 0;
+                bool leading = true;
+                for (char c : d)
+                    if (c >= '0' && c <= '9') {
+                        if (c != '0') leading = false;
+                        if (!leading) ++digits;
+                    }
+                if (digits <= 9) longest = std::max(longest, digits);
+                else ++long_ones;
+                ++count;
+            }
+    CHECK(longest >= 6);
+    CHECK(long_ones * 100 < count); // under 1%
 }
 
 TEST_CASE("numerical trouble is reported, not thrown, misuse is an error") {

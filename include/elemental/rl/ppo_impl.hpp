@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -625,6 +626,27 @@ train_report ppo::train(E& env, const reward_fn& reward, train_budget budget) {
 
 namespace rl_detail {
 
+/// `f` as the double its shortest decimal form names, so that the JSON writer prints that
+/// decimal (at most 9 significant digits) instead of the 17 of f's exact double value, which
+/// halves a policy file; the writer's Grisu2 is not always shortest and prints about 0.2% of
+/// such doubles with 17 digits. The float read back is f, bit for bit (checked: when the
+/// decimal would round elsewhere, f's exact value is kept).
+inline double shortest_float(float f) {
+    if (!std::isfinite(f)) return static_cast<double>(f);
+    char buf[32];
+    const auto end = std::to_chars(buf, buf + sizeof buf, f).ptr;
+    double d = 0.0;
+    std::from_chars(buf, end, d);
+    return static_cast<float>(d) == f ? d : static_cast<double>(f);
+}
+
+/// A float list as JSON numbers in their shortest form (shortest_float).
+inline json float_array(const float* data, std::size_t n) {
+    json out = json::array();
+    for (std::size_t i = 0; i < n; ++i) out.push_back(shortest_float(data[i]));
+    return out;
+}
+
 inline json mlp_to_json(const mlp& net) {
     json layers = json::array();
     for (int l = 0; l < net.num_layers(); ++l) {
@@ -633,10 +655,10 @@ inline json mlp_to_json(const mlp& net) {
         for (Eigen::Index i = 0; i < w.rows(); ++i) {
             std::vector<float> row(static_cast<std::size_t>(w.cols()));
             for (Eigen::Index j = 0; j < w.cols(); ++j) row[static_cast<std::size_t>(j)] = w(i, j);
-            rows.push_back(row);
+            rows.push_back(float_array(row.data(), row.size()));
         }
         const auto b = net.bias(l);
-        layers.push_back({{"weight", rows}, {"bias", std::vector<float>(b.data(), b.data() + b.size())}});
+        layers.push_back({{"weight", rows}, {"bias", float_array(b.data(), static_cast<std::size_t>(b.size()))}});
     }
     return layers;
 }
@@ -713,7 +735,7 @@ inline json ppo::to_json() const {
             {"learning_rate", lr_},
             {"obs_normalizer", rl_detail::rms_to_json(obs_rms_)},
             {"value_normalizer", rl_detail::rms_to_json(value_rms_)},
-            {"log_std", std::vector<float>(log_std_.data(), log_std_.data() + log_std_.size())},
+            {"log_std", rl_detail::float_array(log_std_.data(), static_cast<std::size_t>(log_std_.size()))},
             {"actor", rl_detail::mlp_to_json(actor_)},
             {"critic", rl_detail::mlp_to_json(critic_)}};
 }
