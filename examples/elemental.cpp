@@ -1,6 +1,7 @@
 // The `elemental` command: one subcommand per file under cli/, each registering itself here.
 // The tasks' code is not here: it is in the units of cli_tasks.cpp, linked beside this one
-// (examples/CMakeLists.txt), which add the tasks to the registry (cli/registry.hpp).
+// (examples/CMakeLists.txt), which add the tasks to the registry (cli/registry.hpp), or in the
+// task module the command loads first (cli/task_module.hpp).
 #include "cli/common.hpp"
 #include "cli/tasks.hpp"
 #include "cli/train.hpp"
@@ -11,10 +12,12 @@
 #include "cli/features.hpp"
 #include "cli/table.hpp"
 #include "cli/jobs.hpp"
+#include "cli/task_module.hpp"
 
 #include <iostream>
 
 int main(int argc, char** argv) {
+    if (const int rc = elemental::cli::load_task_module(); rc != 0) return rc;
     CLI::App app{"elemental: reward functions and policies from demonstrations, a sentence and a VLM"};
     app.require_subcommand(1);
     elemental::cli::register_tasks(app);

@@ -10,6 +10,7 @@
 
 #include "task_cli_helpers.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <fcntl.h>
 #include <csignal>
@@ -141,9 +142,11 @@ TEST_CASE("bad input: one clear line naming the value, non-zero exit") {
 }
 
 TEST_CASE("elemental tasks: every task of tasks/all.hpp once, in the list's order, from the command's task units") {
-    // The command's tasks are compiled in several units (examples/cli_tasks.cpp, every k-th task
-    // in each) that register themselves before main(): the registry must still hold each task once
-    // and list them in tasks/all.hpp's order, and an unknown task's error must name them so.
+    // The command holds Cartpole and loads the other tasks from its module (elemental_tasks.so
+    // beside it, compiled in several units: examples/cli_tasks.cpp, every k-th task in each), whose
+    // units register into the command's registry while it is loaded: the registry must still hold
+    // each task once and list them in tasks/all.hpp's order, and an unknown task's error must name
+    // them so.
     const auto dir = scratch("tasks");
     REQUIRE(wait_exit(spawn({cli, "tasks"}, dir / "out.log")) == 0);
     std::istringstream in(elemental::read_file(dir / "out.log"));
@@ -157,5 +160,52 @@ TEST_CASE("elemental tasks: every task of tasks/all.hpp once, in the list's orde
     CHECK(wait_exit(spawn({cli, "eval", "--task", "no_such_task", "-p", "random"}, dir / "err.log")) == 2);
     CHECK(elemental::read_file(dir / "err.log") ==
           "elemental: [elemental.config.unknown_task] unknown task \"no_such_task\" (known: " + known + ")\n");
+    fs::remove_all(dir);
+}
+
+TEST_CASE("the task module: the command alone runs Cartpole and says how to build the rest, a bad module is one line and exit 2") {
+    const auto dir = scratch("task_module");
+    const auto listed = [&](const std::string& log) {
+        std::istringstream in(elemental::read_file(dir / log));
+        std::vector<std::string> names;
+        for (std::string line; std::getline(in, line);)
+            if (!line.empty() && line[0] != ' ' && line.rfind("elemental:", 0) != 0) names.push_back(line.substr(0, line.find(' ')));
+        return names;
+    };
+    // The module beside the command is what it loads by default (the test above); named elsewhere
+    // and absent, the command has its built-in task only, and both the list and an unknown
+    // task's error say where the others are and how to build them.
+    const child_env absent{{{"ELEMENTAL_TASK_MODULE", (dir / "elemental_tasks.so").string()}}, {}};
+    REQUIRE(wait_exit(spawn({cli, "tasks"}, dir / "absent.log", absent)) == 0);
+    CHECK(listed("absent.log") == std::vector<std::string>{"cartpole"});
+    const std::string hint = "the other tasks are in " + (dir / "elemental_tasks.so").string() +
+                             ", which is not built: cmake --build <build dir> --target elemental_tasks";
+    CHECK(elemental::read_file(dir / "absent.log").find("elemental: " + hint + "\n") != std::string::npos);
+    CHECK(wait_exit(spawn({cli, "eval", "--task", "ant", "-p", "random", "-n", "1"}, dir / "ant.log", absent)) == 2);
+    CHECK(elemental::read_file(dir / "ant.log") ==
+          "elemental: [elemental.config.unknown_task] unknown task \"ant\" (known: cartpole); " + hint + "\n");
+    // A command alone in its directory (README's first command builds only it) looks beside
+    // itself, and the hint names its own directory as the build to complete.
+    fs::create_directories(dir / "alone");
+    fs::copy_file(cli, dir / "alone" / "elemental");
+    REQUIRE(wait_exit(spawn({(dir / "alone" / "elemental").string(), "tasks"}, dir / "alone.log")) == 0);
+    CHECK(listed("alone.log") == std::vector<std::string>{"cartpole"});
+    CHECK(elemental::read_file(dir / "alone.log").find("elemental: the other tasks are in " + (dir / "alone" / "elemental_tasks.so").string() +
+                                                       ", which is not built: cmake --build " + (dir / "alone").string() +
+                                                       " --target elemental_tasks\n") != std::string::npos);
+    // Cartpole runs without the module.
+    CHECK(wait_exit(spawn({cli, "eval", "--task", "cartpole", "-p", "random", "-n", "2"}, dir / "cartpole.log", absent)) == 0);
+    // A file that is not a shared object: one line naming it, exit 2, nothing run.
+    elemental::write_file_atomic(dir / "not_a_module.so", "text\n");
+    const child_env garbage{{{"ELEMENTAL_TASK_MODULE", (dir / "not_a_module.so").string()}}, {}};
+    CHECK(wait_exit(spawn({cli, "tasks"}, dir / "garbage.log", garbage)) == 2);
+    const std::string g = elemental::read_file(dir / "garbage.log");
+    CHECK(g.rfind("elemental: [elemental.io.task_module] cannot load the task module " + (dir / "not_a_module.so").string(), 0) == 0);
+    CHECK(std::count(g.begin(), g.end(), '\n') == 1);
+    // A shared object that loads but is not a task module (the C math library): no task added.
+    const child_env libm{{{"ELEMENTAL_TASK_MODULE", "/lib/x86_64-linux-gnu/libm.so.6"}}, {}};
+    CHECK(wait_exit(spawn({cli, "tasks"}, dir / "libm.log", libm)) == 2);
+    CHECK(elemental::read_file(dir / "libm.log") ==
+          "elemental: [elemental.io.task_module] the task module /lib/x86_64-linux-gnu/libm.so.6 added no task (was it built with this command?)\n");
     fs::remove_all(dir);
 }

@@ -3,7 +3,8 @@
 // point for task W (its PPO, loop, baselines, demos, features check), and
 // `register_task_share<Unit, Units>()` adds the tasks whose index in the list is Unit modulo
 // Units. examples/cli_tasks.cpp is built once per share (ELEMENTAL_CLI_TASK_UNITS in CMake), so
-// the shares compile in parallel.
+// the shares compile in parallel. The `elemental` command holds the main job's task in a unit of
+// its own and the other tasks' shares are its module (task_part, cli/task_module.hpp).
 #include "demos.hpp"
 #include "eval.hpp"
 #include "features.hpp"
@@ -17,6 +18,9 @@
 #include <tasks/all.hpp>
 #endif
 
+#include <tasks/cartpole/cartpole.hpp> // the built-in task (builtin_task), whatever the list
+
+#include <type_traits>
 #include <utility>
 
 namespace elemental::cli {
@@ -46,14 +50,27 @@ cli_task make_cli_task(std::size_t order) {
     return t;
 }
 
-/// Adds the tasks of cli_tasks whose index is Unit modulo Units; the others are not compiled here.
-template <std::size_t Unit, std::size_t Units>
+/// Which of the list's tasks a unit holds (ELEMENTAL_CLI_PART): every one (a command with all
+/// its tasks built in: the test build's), the built-in ones of a command with a task module
+/// (the main job's task: the README's first command builds only these), or the module's.
+enum class task_part { all = 0, builtin = 1, module = 2 };
+
+/// The tasks the `elemental` command holds itself when the others are in its module: the main
+/// job's (`elemental run --task cartpole`).
+template <class W>
+inline constexpr bool builtin_task = std::is_same_v<W, tasks::cartpole>;
+
+/// Adds the tasks of cli_tasks in `Part` whose index is Unit modulo Units; the others are not
+/// compiled here.
+template <std::size_t Unit, std::size_t Units, task_part Part = task_part::all>
 bool register_task_share() {
     static_assert(Units >= 1 && Unit < Units);
     [&]<std::size_t... I>(std::index_sequence<I...>) {
         (
             [&] {
-                if constexpr (I % Units == Unit) add_cli_task(make_cli_task<typename cli_tasks::template at<I>>(I));
+                using W = typename cli_tasks::template at<I>;
+                constexpr bool in_part = Part == task_part::all || (Part == task_part::builtin) == builtin_task<W>;
+                if constexpr (in_part && I % Units == Unit) add_cli_task(make_cli_task<W>(I));
             }(),
             ...);
     }(std::make_index_sequence<cli_tasks::size>{});

@@ -18,6 +18,7 @@ inline void register_tasks(CLI::App& app) {
                 for (const auto& f : spec.layout)
                     std::cout << "    [" << f.begin << ":" << f.end << ") " << f.name << ": " << f.meaning << "\n";
         }
+        if (const std::string hint = task_module_hint(); !hint.empty()) std::cerr << "elemental: " << hint << "\n";
     });
 }
 
