@@ -3,12 +3,14 @@
 // difference, failed and missing cells), and, end to end through the command, a tiny grid that
 // writes every file and skips its finished cells when run again.
 #include <elemental/experiment/grid.hpp>
+#include <elemental/experiment/jobs.hpp>
 #include <elemental/report/tables.hpp>
 
 #include <doctest/doctest.h>
 
 #include <cstdlib>
 #include <filesystem>
+#include <sys/wait.h>
 #include <unistd.h>
 
 using namespace elemental;
@@ -257,6 +259,45 @@ TEST_CASE("elemental table: a tiny grid writes every table, and a second run ski
     CHECK(err.find("cartpole gt seed 42: done before, skipped") != std::string::npos);
     CHECK(err.find("cartpole random seed 42: done before, skipped") != std::string::npos);
     CHECK(read_json_file(root / "cartpole/gt/seed42/summary.json") == gt);
+    fs::remove_all(root);
+}
+
+TEST_CASE("elemental table --demo-picture-of: every cell's run and summary record it, the tables and the job manifest state it") {
+    const std::string cli = ELEMENTAL_CLI_PATH;
+    REQUIRE_FALSE(cli.empty());
+    const fs::path root = temp_dir("picture_of");
+    fs::create_directories(root);
+    const std::string budget =
+        R"('{"name": "tiny", "loop": {"iterations": 1, "samples": 1, "irl_iterations": 1, "policy_epochs": 2, "train_envs": 32, "eval_envs": 4}}')";
+    const std::string base = cli + " table --tasks cartpole --methods elemental --seeds 1 --budget " + budget + " --out " + root.string();
+    auto sh = [&](const std::string& args, const std::string& log) {
+        return std::system((base + " " + args + " > " + (root / (log + ".out")).string() + " 2> " + (root / (log + ".err")).string()).c_str());
+    };
+    {
+        const int rc = sh("--demo-picture-of longest", "run");
+        CAPTURE(read_file(root / "run.err"));
+        REQUIRE(rc == 0);
+    }
+    const fs::path cell = root / "cartpole/elemental/seed42";
+    CHECK(read_json_file(cell / "config.json")["run"]["demo_picture_of"] == "longest");
+    CHECK(read_json_file(cell / "summary.json")["demo_picture_of"] == "longest");
+    CHECK(read_json_file(root / "grid.json")["demo_picture_of"] == "longest");
+    const std::string md = read_file(root / "tables.md");
+    CHECK(md.find("- Picture of the demonstrations: the longest demonstration (--demo-picture-of longest, an addition of ours") !=
+          std::string::npos);
+    // The job manifest carries it to every job (job_manifest::options is what the jobs run).
+    REQUIRE(sh("--demo-picture-of best --plan-jobs " + (root / "jobs.json").string(), "plan") == 0);
+    CHECK(job_manifest::load(root / "jobs.json").options().demo_picture_of == "best");
+    // The default is the paper's first demonstration, stated as such; a bad value is one line and exit 2.
+    const fs::path plain = root / "plain";
+    CHECK(std::system((cli + " table --tasks cartpole --methods random --seeds 1 --budget " + budget + " --out " + plain.string() +
+                       " > /dev/null 2>&1").c_str()) == 0);
+    CHECK(read_file(plain / "tables.md").find("- Picture of the demonstrations: the first demonstration (trajectory 0)") != std::string::npos);
+    CHECK_FALSE(read_json_file(plain / "cartpole/random/seed42/summary.json").contains("demo_picture_of"));
+    const int bad = sh("--demo-picture-of tallest", "bad");
+    CHECK(WEXITSTATUS(bad) == 2);
+    CHECK(read_file(root / "bad.err") ==
+          "elemental: [elemental.config.choice] --demo-picture-of = \"tallest\" is not one of first, best, longest\n");
     fs::remove_all(root);
 }
 #endif

@@ -21,7 +21,8 @@ inline table_data write_grid_tables(const grid_options& g, const std::vector<gri
     d.grid_wall_seconds = wall_seconds;
     write_tables(g.out, d);
     write_file_atomic(g.out / "grid.json", json{{"tasks", g.tasks}, {"rows", g.rows}, {"seeds", g.seeds}, {"budget", g.budget.spec},
-                                                {"budget_name", g.budget.name}, {"vlm", g.vlm}, {"prompt_layout", g.prompt_layout}}
+                                                {"budget_name", g.budget.name}, {"vlm", g.vlm}, {"prompt_layout", g.prompt_layout},
+                                                {"demo_picture_of", g.demo_picture_of}}
                                                    .dump(2) + "\n");
     std::cout << tables_markdown(d) << "\ntables written to " << g.out.string() << " (tables.md, tables.html, table*.csv)\n";
     return d;

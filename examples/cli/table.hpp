@@ -31,6 +31,7 @@ struct table_cli {
     int seeds = 3, threads = 2;
     std::uint64_t first_seed = 42;
     bool plan_only = false, prompt_layout = false, collect_only = false;
+    std::string demo_picture_of = "first";
     plan_jobs_cli jobs;
 };
 
@@ -57,6 +58,9 @@ inline void register_table(CLI::App& app) {
                   "Run nothing: write the tables from the cells finished so far (unfinished cells read '-')");
     cmd->add_flag("--prompt-layout", o->prompt_layout,
                   "Addition of ours: give the model the observation layout block in every cell (stated in the tables)");
+    cmd->add_option("--demo-picture-of", o->demo_picture_of,
+                    "Addition of ours: which expert demonstration every cell's picture shows: first (default), best, longest")
+        ->capture_default_str();
     cmd->add_option("--plan-jobs", o->jobs.file, "Write the grid as a job manifest FILE (run it with elemental job FILE), run nothing");
     cmd->add_flag("--candidate-jobs", o->jobs.candidate_jobs, "With --plan-jobs: a loop cell's replies and candidates are jobs of their own");
     cmd->add_flag("--slurm", o->jobs.slurm, "With --plan-jobs: write sbatch array scripts beside FILE (FILE's stem + .slurm/)");
@@ -77,6 +81,8 @@ inline void register_table(CLI::App& app) {
         g.threads = o->threads;
         g.plan_only = o->plan_only || o->collect_only;
         g.prompt_layout = o->prompt_layout;
+        check_demo_picture_of(o->demo_picture_of, "--demo-picture-of");
+        g.demo_picture_of = o->demo_picture_of;
         if (!o->jobs.file.empty()) return plan_jobs_command(g, o->jobs);
         if (o->jobs.candidate_jobs || o->jobs.slurm || o->jobs.submit)
             throw config_error("elemental.config.choice", "--candidate-jobs, --slurm and --submit need --plan-jobs FILE");

@@ -254,6 +254,7 @@ struct cell_result {
     std::vector<double> exec_rate, exec_rate_first_try;
     bool noise_floor = false;   ///< its IRL update had the noise floor (loop.irl_noise_floor)
     bool prompt_layout = false; ///< its prompts carried the layout block (run.prompt_layout)
+    std::string demo_picture_of = "first"; ///< which demonstration its picture showed (run.demo_picture_of)
     std::string error; ///< why it failed
 };
 
@@ -297,6 +298,7 @@ inline cell_result read_cell(const std::filesystem::path& dir, cell_result c) {
         c.exec_rate_first_try = s.code_execution_rates(true);
         c.noise_floor = s.config.is_object() && s.config.value("irl_noise_floor", false);
         c.prompt_layout = s.prompt_layout;
+        c.demo_picture_of = s.demo_picture_of;
     } else if (std::filesystem::exists(dir / "failed.json")) {
         c.status = cell_result::state::failed;
         const json f = read_json_file(dir / "failed.json");
@@ -324,6 +326,9 @@ struct table_data {
     double grid_wall_seconds = NAN;       ///< this invocation's wall time (NaN when unknown)
     std::string noise_floor_rows;         ///< labels of the rows whose IRL update had the noise floor
     bool prompt_layout = false;           ///< some cell's prompts carried the layout block
+    /// Which demonstration the finished cells' pictures showed: first, best, longest, or
+    /// "mixed" when the cells differ (grid_options::demo_picture_of).
+    std::string demo_picture_of = "first";
 
     /// Mean success of the demonstrations the (task, variant) cells learned from (NaN if none).
     [[nodiscard]] double demo_success(const std::string& task, const std::string& variant) const {
@@ -392,7 +397,17 @@ struct grid_options {
     int threads = 2;
     bool plan_only = false;               ///< list the cells, run nothing
     bool prompt_layout = false;           ///< run.prompt_layout in every cell (an addition of ours)
+    /// run.demo_picture_of in every cell: first (the default: trajectory 0), best or longest (an
+    /// addition of ours; the paper does not say which demonstration its picture shows).
+    std::string demo_picture_of = "first";
 };
+
+/// The values grid_options::demo_picture_of takes; another throws `[elemental.config.choice]`
+/// naming `what` (the option or key it came from).
+inline void check_demo_picture_of(const std::string& v, const std::string& what) {
+    if (v != "first" && v != "best" && v != "longest")
+        throw config_error("elemental.config.choice", what + " = \"" + v + "\" is not one of first, best, longest");
+}
 
 /// The row ids asked for, in table order; unknown ids throw `[elemental.config.choice]`.
 inline std::vector<std::string> rows_in_table_order(const std::vector<std::string>& asked) {
@@ -411,6 +426,7 @@ inline json cell_config(const grid_cell& c, const table_row& row, const grid_opt
     q.run.method = row.method;
     q.run.demo_input = row.demo_input;
     q.run.prompt_layout = o.prompt_layout;
+    q.run.demo_picture_of = o.demo_picture_of;
     if (c.variant != "original") q.variant = c.variant;
     q.loop["threads"] = o.threads;
     q.seed = c.seed;
@@ -458,7 +474,14 @@ inline table_data collect_grid(const grid_options& o, const std::vector<grid_cel
         for (const auto& c : d.cells) floor = floor || (c.row == id && c.noise_floor);
         if (floor) d.noise_floor_rows += (d.noise_floor_rows.empty() ? "" : ", ") + find_row(id).label;
     }
-    for (const auto& c : d.cells) d.prompt_layout = d.prompt_layout || c.prompt_layout;
+    bool first_done = true;
+    for (const auto& c : d.cells) {
+        d.prompt_layout = d.prompt_layout || c.prompt_layout;
+        if (c.status != cell_result::state::done && c.status != cell_result::state::alias) continue;
+        if (first_done) d.demo_picture_of = c.demo_picture_of;
+        else if (d.demo_picture_of != c.demo_picture_of) d.demo_picture_of = "mixed";
+        first_done = false;
+    }
     return d;
 }
 

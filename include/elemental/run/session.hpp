@@ -215,6 +215,7 @@ public:
         s.prompt_layout = run_.prompt_layout && spec_.layout_withheld.empty();
         if (run_.prompt_layout && !spec_.layout_withheld.empty())
             s.prompt_layout_note = "--prompt-layout asked for, the layout block withheld: " + spec_.layout_withheld;
+        s.demo_picture_of = run_.demo_picture_of;
         s.demo_success = demos_.stats().mean_success;
         s.demo_episode_length = demos_.stats().mean_length;
         return s;

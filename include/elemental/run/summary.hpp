@@ -70,6 +70,9 @@ struct run_summary {
     /// the paper's prompt has the observation code, the task text and the demonstration).
     bool prompt_layout = false;
     std::string prompt_layout_note; ///< why a requested layout block was withheld (empty: not withheld)
+    /// Which demonstration the picture and the text demonstration show (run.demo_picture_of:
+    /// first, best or longest; an addition of ours beyond first).
+    std::string demo_picture_of = "first";
     double demo_success = std::numeric_limits<double>::quiet_NaN();
     double demo_episode_length = 0;
     vlm_summary vlm;
@@ -112,6 +115,7 @@ struct run_summary {
                   {"env_steps", env_steps}};
         if (selection) j["selection"] = *selection;
         if (!prompt_layout_note.empty()) j["prompt_layout_note"] = prompt_layout_note;
+        if (demo_picture_of != "first") j["demo_picture_of"] = demo_picture_of;
         if (iterations) {
             json a = json::array();
             for (const auto& it : *iterations) a.push_back(it.to_json());
@@ -133,6 +137,7 @@ struct run_summary {
         s.demo_input = j.value("demo_input", std::string("visual"));
         s.prompt_layout = j.value("prompt_layout", false);
         s.prompt_layout_note = j.value("prompt_layout_note", std::string());
+        s.demo_picture_of = j.value("demo_picture_of", std::string("first"));
         s.demo_success = num_from(j.value("demo_success", json()));
         s.demo_episode_length = num_from(j.value("demo_episode_length", json()));
         s.vlm = vlm_summary::from_json(j.value("vlm", json::object()));
