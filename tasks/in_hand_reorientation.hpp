@@ -2,11 +2,14 @@
 /// \file
 /// What IsaacGymEnvs' in-hand reorientation tasks (allegro_hand.py, shadow_hand.py) share, for
 /// tasks/allegro_hand and tasks/shadow_hand: compute_hand_reward's terms, the randomize_rotation
-/// sampler of goal orientations, and the keyframes chosen from an episode's goal progress.
+/// sampler of goal orientations, the keyframes chosen from an episode's goal progress, and the
+/// episode's goal bookkeeping (goal_episode).
+#include <BulletDynamics/Featherstone/btMultiBody.h>
 #include <LinearMath/btQuaternion.h>
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 namespace elemental::tasks::in_hand {
@@ -76,6 +79,75 @@ struct progress_point {
     // Frame t of the picture is the state after step t (frame 0 = the reset state).
     auto frac = [&](int t) { return static_cast<double>(t + 1) / n; };
     return {0.0, frac(a), frac(b), 1.0};
+}
+
+/// The goal bookkeeping of a hand's episode, as both reference tasks keep it: the goals reached
+/// (IsaacGym's `successes`), a goal to resample before the next action (`reset_goal_buf`), a
+/// blown-up state, and the progress the keyframes are chosen from.
+struct goal_episode {
+    int successes = 0;
+    bool reset_goal = false;
+    bool blown_up = false;
+    std::vector<progress_point> trace, last_trace; ///< this episode's steps, and the last finished one's
+
+    /// At a reset: keep the finished episode's progress for the keyframes (vec_env resets a world
+    /// at the end of the step that ended its episode, before the picture is drawn).
+    void start_trace() {
+        if (!trace.empty()) last_trace.swap(trace);
+        trace.clear();
+    }
+    /// A new episode's counters (set_state).
+    void clear_counters() {
+        successes = 0;
+        reset_goal = false;
+        blown_up = false;
+    }
+    /// After a step: compute_hand_reward's goal test on its observation (what evaluate reads).
+    void record(const reward_terms& t) {
+        if (t.goal_reached) {
+            ++successes;
+            reset_goal = true;
+        }
+        trace.push_back({static_cast<float>(t.rot_dist), successes});
+    }
+    /// After a step: the blow-up test of `object` and the hand's `num_dofs` joints (outside their
+    /// limits by more than 0.3 rad, or not finite).
+    template <class Lower, class Upper>
+    void check_blow_up(const btMultiBody& object, const btMultiBody& hand, int num_dofs, Lower lower, Upper upper) {
+        const btVector3& p = object.getBasePos();
+        blown_up = !(std::isfinite(p.x()) && std::isfinite(p.y()) && std::isfinite(p.z())) || object.getBaseVel().length() > 50.0;
+        for (int j = 0; j < num_dofs && !blown_up; ++j) {
+            const double qj = hand.getJointPos(j);
+            blown_up = !std::isfinite(qj) || qj < lower(j) - 0.3 || qj > upper(j) + 0.3;
+        }
+    }
+    /// The World's evaluate: the reward of `terms_of()` (compute_hand_reward on the step's
+    /// observation and action), the goals reached so far as the success signal; true when the
+    /// object fell or `max_successes` (if > 0) goals were reached. A blown-up state answers
+    /// through vec_env's blow-up channel: a non-finite reward is counted, ends the episode with
+    /// a neutral reward and resets the world.
+    template <class TermsOf>
+    bool evaluate(TermsOf&& terms_of, int max_successes, float& reward, float& success) const {
+        if (blown_up) {
+            reward = success = std::numeric_limits<float>::quiet_NaN();
+            return true;
+        }
+        const reward_terms t = terms_of();
+        reward = static_cast<float>(t.total);
+        success = static_cast<float>(successes);
+        return t.fell || (max_successes > 0 && successes >= max_successes);
+    }
+    /// Four keyframes of the last finished episode (the current one if none): goal_keyframes.
+    [[nodiscard]] std::vector<double> keyframes() const { return goal_keyframes(last_trace.empty() ? trace : last_trace); }
+};
+
+/// Puts a free object at `pos` with orientation `rot` (x, y, z, w), at rest.
+inline void place_at_rest(btMultiBody& object, const btVector3& pos, const btQuaternion& rot) {
+    object.setBasePos(pos);
+    object.setWorldToBaseRot(rot.inverse());
+    object.setBaseVel(btVector3(0, 0, 0));
+    object.setBaseOmega(btVector3(0, 0, 0));
+    object.clearForcesAndTorques();
 }
 
 } // namespace elemental::tasks::in_hand

@@ -340,10 +340,7 @@ public:
     allegro_hand(const config& c, const task_spec&) : cfg_(c), world_(c.physics) { build(); }
 
     void reset(rng& g) {
-        // Keep the finished episode's progress for the keyframes (vec_env resets a world at the
-        // end of the step that ended its episode, before the picture is drawn).
-        if (!trace_.empty()) last_trace_.swap(trace_);
-        trace_.clear();
+        episode_.start_trace();
         std::array<double, num_dofs> q{}, qd{};
         for (int j = 0; j < num_dofs; ++j) {
             // reset_idx: default (0) + noise x (delta_min + (delta_max - delta_min) U(0, 1))
@@ -377,22 +374,12 @@ public:
         hand_->clearForcesAndTorques();
         sync_transforms();
         place_plates(0, btTransform(object_rot, object_pos));
-        // A new episode must not inherit contact points or warm-start impulses from the last one.
-        auto* disp = world_.dynamics().getDispatcher();
-        for (int m = 0; m < disp->getNumManifolds(); ++m) disp->getManifoldByIndexInternal(m)->clearManifold();
+        world_.clear_contacts(); // a new episode inherits no contact point or warm start
         actions_.fill(0.0f);
         dof_force_.fill(0.0);
-        successes_ = 0;
-        reset_goal_ = false;
-        blown_up_ = false;
+        episode_.clear_counters();
     }
-    void set_object(const btVector3& pos, const btQuaternion& rot) {
-        cube_->setBasePos(pos);
-        cube_->setWorldToBaseRot(rot.inverse());
-        cube_->setBaseVel(btVector3(0, 0, 0));
-        cube_->setBaseOmega(btVector3(0, 0, 0));
-        cube_->clearForcesAndTorques();
-    }
+    void set_object(const btVector3& pos, const btQuaternion& rot) { in_hand::place_at_rest(*cube_, pos, rot); }
     /// The goal orientation (x, y, z, w); moves the drawn goal cube.
     void set_goal(const btQuaternion& rot) {
         goal_rot_ = rot;
@@ -402,9 +389,9 @@ public:
 
     void step(const float* action) {
         // pre_physics_step: a goal reached in the last step is replaced before the action acts.
-        if (reset_goal_) {
+        if (episode_.reset_goal) {
             set_goal(random_goal());
-            reset_goal_ = false;
+            episode_.reset_goal = false;
         }
         for (int j = 0; j < num_dofs; ++j) {
             const auto sj = static_cast<std::size_t>(j);
@@ -426,21 +413,11 @@ public:
         }
         for (int j = 0; j < num_dofs; ++j) dof_force_[static_cast<std::size_t>(j)] = drives_[static_cast<std::size_t>(j)]->getAppliedImpulse(0) / h;
         place_plates(0, btTransform(object_orientation(), cube_->getBasePos()));
-        const btVector3& p = cube_->getBasePos();
-        blown_up_ = !(std::isfinite(p.x()) && std::isfinite(p.y()) && std::isfinite(p.z())) || cube_->getBaseVel().length() > 50.0;
-        for (int j = 0; j < num_dofs && !blown_up_; ++j) {
-            const double qj = hand_->getJointPos(j);
-            blown_up_ = !std::isfinite(qj) || qj < lower(j) - 0.3 || qj > upper(j) + 0.3;
-        }
+        episode_.check_blow_up(*cube_, *hand_, num_dofs, lower, upper);
         // compute_hand_reward's goal test on this step's observation (evaluate reads the same).
         std::array<float, obs_dim> obs{};
         observe(obs.data());
-        const terms t = reward_terms(obs.data(), actions_.data(), cfg_);
-        if (t.goal_reached) {
-            ++successes_;
-            reset_goal_ = true;
-        }
-        trace_.push_back({static_cast<float>(t.rot_dist), successes_});
+        episode_.record(reward_terms(obs.data(), actions_.data(), cfg_));
     }
 
     // <elemental:observation>
@@ -488,23 +465,14 @@ public:
     /// goals reached in this episode so far (IsaacGym's `successes`). True when the cube fell or
     /// max_consecutive_successes (if > 0) goals were reached.
     bool evaluate(const float* obs, const float* action, float& reward, float& success) const {
-        if (blown_up_) {
-            // vec_env's blow-up channel: a non-finite reward is counted, ends the episode with a
-            // neutral reward and resets the world.
-            reward = success = std::numeric_limits<float>::quiet_NaN();
-            return true;
-        }
-        const terms t = reward_terms(obs, action, cfg_);
-        reward = static_cast<float>(t.total);
-        success = static_cast<float>(successes_);
-        return t.fell || (cfg_.max_consecutive_successes > 0 && successes_ >= cfg_.max_consecutive_successes);
+        return episode_.evaluate([&] { return reward_terms(obs, action, cfg_); }, cfg_.max_consecutive_successes, reward, success);
     }
 
     /// Four keyframes of the last finished episode (the current one if none): the start, the
     /// first two goals reached (half-way to the first and the first when only one is reached),
     /// and the last step; evenly spaced when no goal is reached. Fractions of the episode's steps.
     [[nodiscard]] std::vector<double> keyframe_fractions() const {
-        return in_hand::goal_keyframes(last_trace_.empty() ? trace_ : last_trace_);
+        return episode_.keyframes();
     }
     [[nodiscard]] render::camera_hint camera_hint() const {
         return {.azimuth_deg = 150, .elevation_deg = 45, .fov_y_deg = 30, .margin = 0.04,
@@ -518,8 +486,8 @@ public:
     [[nodiscard]] btVector3 object_velocity() const { return cube_->getBaseVel(); }
     [[nodiscard]] btVector3 object_angular_velocity() const { return cube_->getBaseOmega(); }
     [[nodiscard]] const btQuaternion& goal_orientation() const noexcept { return goal_rot_; }
-    [[nodiscard]] int successes() const noexcept { return successes_; }
-    [[nodiscard]] bool goal_reset_pending() const noexcept { return reset_goal_; }
+    [[nodiscard]] int successes() const noexcept { return episode_.successes; }
+    [[nodiscard]] bool goal_reset_pending() const noexcept { return episode_.reset_goal; }
     [[nodiscard]] double drive_target(int j) const { return drives_[static_cast<std::size_t>(j)]->target(); }
     [[nodiscard]] double joint_position(int j) const { return hand_->getJointPos(j); }
     [[nodiscard]] static double lower(int j) { return allegro_model::links[static_cast<std::size_t>(j)].lower; }
@@ -562,7 +530,6 @@ public:
     static btQuaternion randomize_rotation(double r0, double r1) { return in_hand::randomize_rotation(r0, r1); }
 
 private:
-    using progress_point = in_hand::progress_point;
     static constexpr int hand_group = 1, object_group = 2, goal_group = 4, ground_group = 8;
 
     /// Six coloured plates on the faces of the cube (c = 0) or of the goal cube (c = 1), as the
@@ -746,10 +713,7 @@ private:
     std::array<float, num_dofs> actions_{};
     btQuaternion goal_rot_ = btQuaternion::getIdentity();
     rng goal_rng_{0};
-    int successes_ = 0;
-    bool reset_goal_ = false;
-    bool blown_up_ = false;
-    std::vector<progress_point> trace_, last_trace_;
+    in_hand::goal_episode episode_;
 };
 
 } // namespace elemental::tasks

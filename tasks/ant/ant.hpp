@@ -250,9 +250,7 @@ public:
         for (int j = 0; j < act_dim; ++j) body_->setJointVel(j, uniform(g, -v, v));
         body_->clearForcesAndTorques();
         sync_transforms();
-        // A new episode must not inherit contact points or warm-start impulses from the last one.
-        auto* disp = world_.dynamics().getDispatcher();
-        for (int m = 0; m < disp->getNumManifolds(); ++m) disp->getManifoldByIndexInternal(m)->clearManifold();
+        world_.clear_contacts(); // a new episode inherits no contact point or warm start
         actions_.fill(0.0f);
         foot_ft_.fill(0.0);
         blown_up_ = false;

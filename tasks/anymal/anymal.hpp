@@ -260,9 +260,7 @@ public:
         }
         body_->clearForcesAndTorques();
         sync_transforms();
-        // A new episode must not inherit contact points or warm-start impulses from the last one.
-        auto* disp = world_.dynamics().getDispatcher();
-        for (int m = 0; m < disp->getNumManifolds(); ++m) disp->getManifoldByIndexInternal(m)->clearManifold();
+        world_.clear_contacts(); // a new episode inherits no contact point or warm start
         actions_.fill(0.0f);
         torques_.fill(0.0);
         base_contact_ = knee_contact_ = 0.0;

@@ -257,9 +257,7 @@ public:
         ball_->setBaseOmega(btVector3(0, 0, 0));
         ball_->clearForcesAndTorques();
         sync_transforms();
-        // A new episode must not inherit contact points or warm-start impulses from the last one.
-        auto* disp = world_.dynamics().getDispatcher();
-        for (int m = 0; m < disp->getNumManifolds(); ++m) disp->getManifoldByIndexInternal(m)->clearManifold();
+        world_.clear_contacts(); // a new episode inherits no contact point or warm start
     }
 
     void step(const float* action) {

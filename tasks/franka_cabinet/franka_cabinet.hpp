@@ -231,7 +231,7 @@ public:
         cabinet_->clearForcesAndTorques();
         reset_props();
         sync_transforms();
-        clear_contacts();
+        world_.clear_contacts(); // a new episode inherits no contact point or warm start
         blown_up_ = false;
     }
 
@@ -655,12 +655,6 @@ private:
             p->clearForcesAndTorques();
         }
     }
-    /// A new episode must not inherit contact points or warm-start impulses from the last one.
-    void clear_contacts() {
-        auto* disp = world_.dynamics().getDispatcher();
-        for (int m = 0; m < disp->getNumManifolds(); ++m) disp->getManifoldByIndexInternal(m)->clearManifold();
-    }
-
     config cfg_;
     bullet_world world_;
     btMultiBody* robot_ = nullptr;

@@ -428,9 +428,7 @@ public:
             if (d) d->internalSetAppliedImpulse(0, 0);
         body_->clearForcesAndTorques();
         sync_transforms();
-        // A new episode must not inherit contact points or warm-start impulses from the last one.
-        auto* disp = world_.dynamics().getDispatcher();
-        for (int m = 0; m < disp->getNumManifolds(); ++m) disp->getManifoldByIndexInternal(m)->clearManifold();
+        world_.clear_contacts(); // a new episode inherits no contact point or warm start
         actions_.fill(0.0f);
         dof_force_.fill(0.0);
         foot_ft_.fill(0.0);

@@ -357,10 +357,7 @@ public:
     shadow_hand(const config& c, const task_spec&) : cfg_(c), world_(c.physics) { build(); }
 
     void reset(rng& g) {
-        // Keep the finished episode's progress for the keyframes (vec_env resets a world at the
-        // end of the step that ended its episode, before the picture is drawn).
-        if (!trace_.empty()) last_trace_.swap(trace_);
-        trace_.clear();
+        episode_.start_trace();
         std::array<double, num_dofs> q{}, qd{};
         for (int j = 0; j < num_dofs; ++j) {
             // reset_idx: default (0) + noise x (delta_min + (delta_max - delta_min) U(0, 1))
@@ -404,23 +401,13 @@ public:
         hand_->clearForcesAndTorques();
         sync_transforms();
         place_marks(0, btTransform(object_rot, object_pos));
-        // A new episode must not inherit contact points or warm-start impulses from the last one.
-        auto* disp = world_.dynamics().getDispatcher();
-        for (int m = 0; m < disp->getNumManifolds(); ++m) disp->getManifoldByIndexInternal(m)->clearManifold();
+        world_.clear_contacts(); // a new episode inherits no contact point or warm start
         actions_.fill(0.0f);
         dof_force_.fill(0.0);
         for (auto& w : tip_wrench_) w.fill(0.0);
-        successes_ = 0;
-        reset_goal_ = false;
-        blown_up_ = false;
+        episode_.clear_counters();
     }
-    void set_object(const btVector3& pos, const btQuaternion& rot) {
-        object_->setBasePos(pos);
-        object_->setWorldToBaseRot(rot.inverse());
-        object_->setBaseVel(btVector3(0, 0, 0));
-        object_->setBaseOmega(btVector3(0, 0, 0));
-        object_->clearForcesAndTorques();
-    }
+    void set_object(const btVector3& pos, const btQuaternion& rot) { in_hand::place_at_rest(*object_, pos, rot); }
     /// The goal orientation (x, y, z, w); moves the drawn goal object.
     void set_goal(const btQuaternion& rot) {
         goal_rot_ = rot;
@@ -431,9 +418,9 @@ public:
 
     void step(const float* action) {
         // pre_physics_step: a goal reached in the last step is replaced before the action acts.
-        if (reset_goal_) {
+        if (episode_.reset_goal) {
             set_goal(random_goal());
-            reset_goal_ = false;
+            episode_.reset_goal = false;
         }
         for (int k = 0; k < act_dim; ++k) {
             const auto sk = static_cast<std::size_t>(k);
@@ -465,21 +452,11 @@ public:
         hand_->compTreeLinkVelocities(link_omega_.data(), link_vel_.data());
         read_fingertip_contacts(h);
         place_marks(0, btTransform(object_orientation(), object_->getBasePos()));
-        const btVector3& p = object_->getBasePos();
-        blown_up_ = !(std::isfinite(p.x()) && std::isfinite(p.y()) && std::isfinite(p.z())) || object_->getBaseVel().length() > 50.0;
-        for (int j = 0; j < num_dofs && !blown_up_; ++j) {
-            const double qj = hand_->getJointPos(j);
-            blown_up_ = !std::isfinite(qj) || qj < lower(j) - 0.3 || qj > upper(j) + 0.3;
-        }
+        episode_.check_blow_up(*object_, *hand_, num_dofs, lower, upper);
         // compute_hand_reward's goal test on this step's observation (evaluate reads the same).
         std::array<float, obs_dim> obs{};
         observe(obs.data());
-        const terms t = reward_terms(obs.data(), actions_.data(), cfg_);
-        if (t.goal_reached) {
-            ++successes_;
-            reset_goal_ = true;
-        }
-        trace_.push_back({static_cast<float>(t.rot_dist), successes_});
+        episode_.record(reward_terms(obs.data(), actions_.data(), cfg_));
     }
 
     // <elemental:observation>
@@ -538,23 +515,14 @@ public:
     /// goals reached in this episode so far (IsaacGym's `successes`). True when the object fell or
     /// max_consecutive_successes (if > 0) goals were reached.
     bool evaluate(const float* obs, const float* action, float& reward, float& success) const {
-        if (blown_up_) {
-            // vec_env's blow-up channel: a non-finite reward is counted, ends the episode with a
-            // neutral reward and resets the world.
-            reward = success = std::numeric_limits<float>::quiet_NaN();
-            return true;
-        }
-        const terms t = reward_terms(obs, action, cfg_);
-        reward = static_cast<float>(t.total);
-        success = static_cast<float>(successes_);
-        return t.fell || (cfg_.max_consecutive_successes > 0 && successes_ >= cfg_.max_consecutive_successes);
+        return episode_.evaluate([&] { return reward_terms(obs, action, cfg_); }, cfg_.max_consecutive_successes, reward, success);
     }
 
     /// Four keyframes of the last finished episode (the current one if none): the start, the
     /// first two goals reached (half-way to the first and the first when only one is reached),
     /// and the last step; evenly spaced when no goal is reached. Fractions of the episode's steps.
     [[nodiscard]] std::vector<double> keyframe_fractions() const {
-        return in_hand::goal_keyframes(last_trace_.empty() ? trace_ : last_trace_);
+        return episode_.keyframes();
     }
     [[nodiscard]] render::camera_hint camera_hint() const {
         // In front of the fingertips on the little finger's side, looking back at the palm (the forearm
@@ -570,8 +538,8 @@ public:
     [[nodiscard]] btVector3 object_velocity() const { return object_->getBaseVel(); }
     [[nodiscard]] btVector3 object_angular_velocity() const { return object_->getBaseOmega(); }
     [[nodiscard]] const btQuaternion& goal_orientation() const noexcept { return goal_rot_; }
-    [[nodiscard]] int successes() const noexcept { return successes_; }
-    [[nodiscard]] bool goal_reset_pending() const noexcept { return reset_goal_; }
+    [[nodiscard]] int successes() const noexcept { return episode_.successes; }
+    [[nodiscard]] bool goal_reset_pending() const noexcept { return episode_.reset_goal; }
     [[nodiscard]] double drive_target(int j) const { return drives_[static_cast<std::size_t>(j)]->target(); }
     [[nodiscard]] double joint_position(int j) const { return hand_->getJointPos(j); }
     [[nodiscard]] double joint_velocity(int j) const { return hand_->getJointVel(j); }
@@ -649,7 +617,6 @@ public:
     }
 
 private:
-    using progress_point = in_hand::progress_point;
     static constexpr int hand_group = 1, object_group = 2, mark_group = 4, ground_group = 8;
 
     /// Drawn marks on the object (c = 0) or the goal (c = 1): the pen's two end caps (red at +z,
@@ -929,10 +896,7 @@ private:
     std::array<float, act_dim> actions_{};
     btQuaternion goal_rot_ = btQuaternion::getIdentity();
     rng goal_rng_{0};
-    int successes_ = 0;
-    bool reset_goal_ = false;
-    bool blown_up_ = false;
-    std::vector<progress_point> trace_, last_trace_;
+    in_hand::goal_episode episode_;
 };
 
 } // namespace elemental::tasks

@@ -109,6 +109,13 @@ public:
     /// One physics step of dt seconds (no Bullet sub-stepping: the task substeps itself).
     void step(double dt) { world_->stepSimulation(dt, 0, dt); }
 
+    /// Empties every contact manifold: a task's new episode (its set_state) must not inherit
+    /// contact points or their warm-start impulses from the last one.
+    void clear_contacts() {
+        auto* disp = world_->getDispatcher();
+        for (int m = 0; m < disp->getNumManifolds(); ++m) disp->getManifoldByIndexInternal(m)->clearManifold();
+    }
+
     /// Contact-free step for worlds whose bodies never touch anything (Cartpole): Bullet's own
     /// Featherstone articulated-body algorithm on every multibody, gravity included, then the
     /// position update and the collider transforms, without the collision pipeline, islands and
