@@ -6,7 +6,8 @@
 // ELEMENTAL_CLI_TASK_UNITS units, each with a share of the task list), and added here before
 // main() runs (the built-in ones) or when main() loads the module (cli/task_module.hpp). So the
 // command's own code (option parsing, tables, reports, jobs) is compiled once, apart from the
-// tasks', and the shares compile in parallel. The library stays header-only: this is the command's own build.
+// tasks', and the shares compile in parallel. The library stays header-only: this is the
+// command's own build.
 #include <elemental/experiment/grid.hpp>
 #include <elemental/loop/human_note.hpp>
 #include <elemental/run/summary.hpp>

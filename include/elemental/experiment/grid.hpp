@@ -474,13 +474,13 @@ inline table_data collect_grid(const grid_options& o, const std::vector<grid_cel
         for (const auto& c : d.cells) floor = floor || (c.row == id && c.noise_floor);
         if (floor) d.noise_floor_rows += (d.noise_floor_rows.empty() ? "" : ", ") + find_row(id).label;
     }
-    bool first_done = true;
+    bool none_read = true; // of the finished cells
     for (const auto& c : d.cells) {
         d.prompt_layout = d.prompt_layout || c.prompt_layout;
         if (c.status != cell_result::state::done && c.status != cell_result::state::alias) continue;
-        if (first_done) d.demo_picture_of = c.demo_picture_of;
+        if (none_read) d.demo_picture_of = c.demo_picture_of;
         else if (d.demo_picture_of != c.demo_picture_of) d.demo_picture_of = "mixed";
-        first_done = false;
+        none_read = false;
     }
     return d;
 }

@@ -139,7 +139,7 @@ inline std::string table_preamble(const table_data& d) {
                                           : "the paper's inputs (observation code, task text, demonstration); no layout block")
       << ".\n";
     s << "- Picture of the demonstrations: "
-      << (d.demo_picture_of == "first" ? std::string("the first demonstration (trajectory 0), as the picture and the text demonstration show by default")
+      << (d.demo_picture_of == "first" ? std::string("the first demonstration (trajectory 0: the default)")
           : d.demo_picture_of == "mixed" ? std::string("not the same demonstration in every cell (run.demo_picture_of differs)")
                                          : "the " + d.demo_picture_of + " demonstration (--demo-picture-of " + d.demo_picture_of +
                                                ", an addition of ours; the paper does not say which it shows)")
