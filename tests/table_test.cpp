@@ -292,7 +292,7 @@ TEST_CASE("elemental table --demo-picture-of: every cell's run and summary recor
     const fs::path plain = root / "plain";
     CHECK(std::system((cli + " table --tasks cartpole --methods random --seeds 1 --budget " + budget + " --out " + plain.string() +
                        " > /dev/null 2>&1").c_str()) == 0);
-    CHECK(read_file(plain / "tables.md").find("- Picture of the demonstrations: the first demonstration (trajectory 0)") != std::string::npos);
+    CHECK(read_file(plain / "tables.md").find("- Picture of the demonstrations: the first demonstration (trajectory 0: the default).") != std::string::npos);
     CHECK_FALSE(read_json_file(plain / "cartpole/random/seed42/summary.json").contains("demo_picture_of"));
     const int bad = sh("--demo-picture-of tallest", "bad");
     CHECK(WEXITSTATUS(bad) == 2);
