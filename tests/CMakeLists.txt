@@ -40,7 +40,7 @@ set(ELEMENTAL_TEST_GROUPS
   "locomotion:ant,humanoid,anymal,cartpole,bullet_world,concepts"
   "manipulation:allegro_hand,shadow_hand,franka_cabinet,ballbalance,quadcopter"
   "pictures:allegro_hand_picture,shadow_hand_picture,franka_cabinet_picture,render,demo,report"
-  "learning:ppo,mlp,gae,loop,irl,table"
+  "learning:ppo,mlp,small_gemm,gae,loop,irl,table"
   "features:features_compile,features_extract,features_probe,feedback,offline"
   "methods:ablation,baselines,prompt,features_isolation,jobs"
   "vlm:vlm_cache,vlm_core,vlm_openai,vlm_cli_faults,vlm_note_cli"

@@ -12,11 +12,13 @@
 ///   machines cost more than the arithmetic);
 /// - activation derivatives are Eigen functors with packet (SIMD) paths; Eigen 3.4's `select()`
 ///   has none, and a ReLU mask through it halves the update speed.
+#include <elemental/rl/small_gemm.hpp>
 #include <elemental/util/error.hpp>
 #include <elemental/util/rng.hpp>
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -53,6 +55,20 @@ struct relu_backward_op {
         using namespace Eigen::internal;
         return pand(g, pcmp_lt(pzero(a), a));
     }
+};
+
+/// ReLU: max(z, 0).
+struct relu_forward_op {
+    template <class Packet>
+    EIGEN_STRONG_INLINE Packet packetOp(const Packet& z) const {
+        return Eigen::internal::pmax(z, Eigen::internal::pzero(z));
+    }
+};
+
+/// tanh, as Eigen's `.tanh()` computes it on whole packets.
+struct tanh_forward_op {
+    template <class Packet>
+    EIGEN_STRONG_INLINE Packet packetOp(const Packet& z) const { return Eigen::internal::ptanh(z); }
 };
 
 /// ELU (alpha = 1): z for z > 0, exp(z) - 1 otherwise.
@@ -119,6 +135,7 @@ public:
         std::vector<Eigen::MatrixXf> hidden; ///< per hidden layer: its output, h_l x cols
         std::vector<Eigen::MatrixXf> delta;  ///< per hidden layer: dLoss/d(its output), h_l x cols
         Eigen::MatrixXf out;                 ///< the network's output, out x cols
+        Eigen::VectorXf weight_t;            ///< room for a layer's transposed weights (backward)
         int cols = 0;
         /// The network's output for the last forward pass on n columns.
         [[nodiscard]] auto output(int n) const { return out.leftCols(n); }
@@ -188,7 +205,10 @@ public:
 
     /// Sizes `ws` for batches of up to `cols` columns (a no-op when it already is).
     void reserve(workspace& ws, int cols) const {
-        if (ws.cols == cols && ws.hidden.size() == static_cast<std::size_t>(num_layers() - 1) && ws.out.rows() == out_dim())
+        Eigen::Index most = 0;
+        for (int l = 0; l < num_layers(); ++l) most = std::max(most, weight(l).size());
+        if (ws.cols == cols && ws.hidden.size() == static_cast<std::size_t>(num_layers() - 1) && ws.out.rows() == out_dim() &&
+            ws.weight_t.size() >= most)
             return;
         ws.hidden.resize(static_cast<std::size_t>(num_layers() - 1));
         ws.delta.resize(ws.hidden.size());
@@ -197,6 +217,7 @@ public:
             ws.delta[l].setZero(sizes_[l + 1], cols);
         }
         ws.out.setZero(out_dim(), cols);
+        ws.weight_t.setZero(most);
         ws.cols = cols;
     }
 
@@ -210,10 +231,14 @@ public:
         for (int l = 0; l < num_layers(); ++l) {
             const bool last = l == num_layers() - 1;
             auto y = last ? ws.out.leftCols(n) : ws.hidden[static_cast<std::size_t>(l)].leftCols(n);
+            const auto b = bias(l);
+            // The layer in one pass (rl/small_gemm.hpp): bias, product and activation in registers.
+            const bool fused = l == 0 ? layer_product(weight(0), b.data(), x, y, last)
+                                      : layer_product(weight(l), b.data(), ws.hidden[static_cast<std::size_t>(l - 1)].leftCols(n), y, last);
+            if (fused) continue;
             if (l == 0) y.noalias() = weight(0) * x;
             else y.noalias() = weight(l) * ws.hidden[static_cast<std::size_t>(l - 1)].leftCols(n);
             if (last) {
-                const auto b = bias(l);
                 if (b.size() == 1) y.array() += b[0]; // a value head
                 else
                     for (Eigen::Index j = 0; j < n; ++j) y.col(j) += b;
@@ -223,7 +248,6 @@ public:
             // in Eigen 3.4, so the whole expression would run scalar: libm's expm1f was 37% of the
             // main job's time (perf, 2026-12-17). A column plus a vector is packet-accessible, and
             // is exactly what forward_one evaluates.
-            const auto b = bias(l);
             switch (act_) {
             case activation::relu:
                 for (Eigen::Index j = 0; j < n; ++j) y.col(j) = (y.col(j) + b).cwiseMax(0.0f);
@@ -253,19 +277,27 @@ public:
             auto gw = weight_grad(l);
             auto gb = bias_grad(l);
             if (l == 0) {
-                if (accumulate) gw.noalias() += delta * x.transpose();
-                else gw.noalias() = delta * x.transpose();
+                if (!rl_detail::small_gemm_nt(delta, x, gw, accumulate)) {
+                    if (accumulate) gw.noalias() += delta * x.transpose();
+                    else gw.noalias() = delta * x.transpose();
+                }
             } else {
                 const auto in = ws.hidden[su - 1].leftCols(n);
-                if (accumulate) gw.noalias() += delta * in.transpose();
-                else gw.noalias() = delta * in.transpose();
+                if (!rl_detail::small_gemm_nt(delta, in, gw, accumulate)) {
+                    if (accumulate) gw.noalias() += delta * in.transpose();
+                    else gw.noalias() = delta * in.transpose();
+                }
             }
             if (accumulate) gb += delta.rowwise().sum();
             else gb = delta.rowwise().sum();
             if (l > 0) {
                 auto d_prev = ws.delta[su - 1].leftCols(n);
                 const auto a_prev = ws.hidden[su - 1].leftCols(n);
-                d_prev.noalias() = weight(l).transpose() * delta;
+                // W^T delta as a product of a column-major W^T (a copy of W's few entries).
+                Eigen::Map<Eigen::MatrixXf> w_t(ws.weight_t.data(), sizes_[l], sizes_[l + 1]);
+                w_t = weight(l).transpose();
+                if (!rl_detail::small_gemm_nn(w_t, nullptr, delta, d_prev))
+                    d_prev.noalias() = weight(l).transpose() * delta;
                 switch (act_) {
                 case activation::relu: d_prev = d_prev.binaryExpr(a_prev, rl_detail::relu_backward_op{}); break;
                 case activation::elu: d_prev = d_prev.binaryExpr(a_prev, rl_detail::elu_backward_op{}); break;
@@ -278,6 +310,19 @@ public:
     }
 
 private:
+    // act(W in + b) into y by the small-matrix kernels (no activation on the output layer); false
+    // for a shape they do not take.
+    template <class In, class Out>
+    bool layer_product(const Eigen::Map<const Eigen::MatrixXf>& w, const float* b, const In& in, Out& y, bool last) const {
+        if (last) return rl_detail::small_gemm_nn(w, b, in, y);
+        switch (act_) {
+        case activation::relu: return rl_detail::small_gemm_nn(w, b, in, y, rl_detail::relu_forward_op{});
+        case activation::elu: return rl_detail::small_gemm_nn(w, b, in, y, rl_detail::elu_forward_op{});
+        case activation::tanh: return rl_detail::small_gemm_nn(w, b, in, y, rl_detail::tanh_forward_op{});
+        }
+        return false;
+    }
+
     // One observation (inference in a control loop): vector products and vector expressions
     // throughout, skipping the matrix product's run-time dispatch and the broadcasts.
     void forward_one(const Eigen::Ref<const Eigen::VectorXf>& x, workspace& ws) const {
