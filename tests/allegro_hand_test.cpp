@@ -105,6 +105,7 @@ TEST_CASE("config.json: AllegroHandPPO.yaml's settings (widths halved, 4 minibat
     CHECK(p.mini_epochs == 5);
     CHECK(p.kl_threshold == doctest::Approx(0.016));
     CHECK(p.learning_rate == doctest::Approx(5e-4));
+    CHECK(p.schedule_type == "standard"); // the yaml's schedule_type: once per mini-epoch
     CHECK(j.at("train").at("num_envs").get<int>() * p.horizon == 4 * p.minibatch_size);
 }
 

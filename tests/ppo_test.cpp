@@ -218,6 +218,34 @@ TEST_CASE("Cartpole on the ground-truth reward: episodes get much longer in 30 e
     CHECK(rep.final_episode_length > 3 * rep.epoch_episode_length.front());
 }
 
+TEST_CASE("schedule_type: legacy moves the adaptive rate after every minibatch, standard after every mini-epoch") {
+    // One epoch of 4 minibatches x 2 mini-epochs. A KL target no update reaches (1.0: every KL is
+    // below half of it) raises the rate by 1.5 at each move; one every update exceeds (1e-12)
+    // lowers it by 1.5. So the final rate counts the moves: 8 for legacy, 2 for standard.
+    auto final_lr = [](const std::string& schedule, float kl_threshold) {
+        cartpole_env env({}, {.num_envs = 64, .threads = 1, .seed = 3});
+        ppo_config cfg;
+        cfg.horizon = 16;
+        cfg.minibatch_size = 256;
+        cfg.mini_epochs = 2;
+        cfg.learning_rate = 1e-4f;
+        cfg.kl_threshold = kl_threshold;
+        cfg.schedule_type = schedule;
+        ppo p(4, 1, cfg, 3);
+        (void)p.train(env, gt_reward, {1});
+        return static_cast<double>(p.learning_rate());
+    };
+    CHECK(final_lr("legacy", 1.0f) == doctest::Approx(1e-4 * std::pow(1.5, 8)).epsilon(1e-5));
+    CHECK(final_lr("standard", 1.0f) == doctest::Approx(1e-4 * std::pow(1.5, 2)).epsilon(1e-5));
+    CHECK(final_lr("legacy", 1e-12f) == doctest::Approx(1e-4 / std::pow(1.5, 8)).epsilon(1e-5));
+    CHECK(final_lr("standard", 1e-12f) == doctest::Approx(1e-4 / std::pow(1.5, 2)).epsilon(1e-5));
+    // The default is rl_games' (legacy); the key round-trips; another value is one clear line.
+    CHECK(ppo_config{}.schedule_type == "legacy");
+    CHECK(ppo_config::from_json({{"schedule_type", "standard"}}).to_json()["schedule_type"] == "standard");
+    CHECK_THROWS_WITH_AS(ppo_config::from_json({{"schedule_type", "cosine"}}),
+                         doctest::Contains("[elemental.config.choice] ppo.schedule_type"), config_error);
+}
+
 TEST_CASE("same seed and thread count: identical, another seed: different") {
     auto run = [](std::uint64_t seed) {
         cartpole_env env({}, {.num_envs = 48, .threads = 2, .seed = seed});

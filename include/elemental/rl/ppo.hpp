@@ -64,8 +64,12 @@ struct ppo_config {
     float gae_lambda = 0.95f;          ///< GAE lambda (rl_games: tau)
     float e_clip = 0.2f;               ///< ratio clip, also the value clip
     float learning_rate = 3e-4f;       ///< initial Adam learning rate
-    bool adaptive_lr = true;           ///< rl_games' KL-adaptive "legacy" schedule
+    bool adaptive_lr = true;           ///< rl_games' KL-adaptive learning rate (lr_schedule: adaptive)
     float kl_threshold = 0.008f;       ///< target KL of the adaptive schedule
+    /// When the adaptive rate moves (rl_games' schedule_type): "legacy" after every minibatch on
+    /// its KL (rl_games' default), "standard" after every mini-epoch on the mean KL of its
+    /// minibatches (IsaacGymEnvs' ShadowHand and AllegroHand configs).
+    std::string schedule_type = "legacy";
     float entropy_coef = 0.0f;
     float critic_coef = 4.0f; ///< the value loss enters as 0.5 * critic_coef * c_loss
     bool clip_value = true;
@@ -176,8 +180,8 @@ public:
     /// Evaluates the PPO loss on a minibatch and fills the gradients of actor, critic and
     /// log-std (no step).
     ppo_loss loss_and_gradients(const ppo_minibatch& mb);
-    /// One gradient step: loss and gradients, global-norm clipping, Adam, then the KL-adaptive
-    /// learning rate. No step is taken when the loss is not finite.
+    /// One gradient step: loss and gradients, global-norm clipping, Adam, then (schedule_type
+    /// "legacy") the KL-adaptive learning rate. No step is taken when the loss is not finite.
     ppo_loss update_minibatch(const ppo_minibatch& mb);
 
 private:
@@ -189,6 +193,7 @@ private:
     void rollout(E& env, const reward_fn& reward, const Eigen::MatrixXf*& obs, epoch_accumulator& acc);
     void prepare_batch();
     void update_epoch(epoch_accumulator& acc);
+    void adapt_learning_rate(double kl);
     [[nodiscard]] bool parameters_finite() const;
 
     ppo_config cfg_;

@@ -35,6 +35,7 @@ inline ppo_config ppo_config::from_json(const json& j) {
     c.learning_rate = r.number("learning_rate", c.learning_rate, 1e-8f, 1.0f);
     c.adaptive_lr = r.boolean("adaptive_lr", c.adaptive_lr);
     c.kl_threshold = r.number("kl_threshold", c.kl_threshold, 1e-8f, 10.0f);
+    c.schedule_type = r.string("schedule_type", c.schedule_type, {"legacy", "standard"});
     c.entropy_coef = r.number("entropy_coef", c.entropy_coef, 0.0f, 10.0f);
     c.critic_coef = r.number("critic_coef", c.critic_coef, 0.0f, 1000.0f);
     c.clip_value = r.boolean("clip_value", c.clip_value);
@@ -64,6 +65,7 @@ inline json ppo_config::to_json() const {
                 {"learning_rate", learning_rate},
                 {"adaptive_lr", adaptive_lr},
                 {"kl_threshold", kl_threshold},
+                {"schedule_type", schedule_type},
                 {"entropy_coef", entropy_coef},
                 {"critic_coef", critic_coef},
                 {"clip_value", clip_value},
@@ -276,12 +278,15 @@ inline ppo_loss ppo::update_minibatch(const ppo_minibatch& mb) {
     actor_opt_.step(actor_.params(), actor_.grads(), lr_);
     critic_opt_.step(critic_.params(), critic_.grads(), lr_);
     log_std_opt_.step(log_std_, log_std_grad_, lr_);
-    if (cfg_.adaptive_lr) {
-        // rl_games' AdaptiveScheduler, "legacy" schedule: after every minibatch.
-        if (l.kl > 2.0 * cfg_.kl_threshold) lr_ = std::max(lr_ / 1.5f, 1e-6f);
-        else if (l.kl < 0.5 * cfg_.kl_threshold) lr_ = std::min(lr_ * 1.5f, 1e-2f);
-    }
+    // rl_games' AdaptiveScheduler, "legacy" schedule: after every minibatch ("standard": after
+    // every mini-epoch, update_epoch).
+    if (cfg_.adaptive_lr && cfg_.schedule_type != "standard") adapt_learning_rate(l.kl);
     return l;
+}
+
+inline void ppo::adapt_learning_rate(double kl) {
+    if (kl > 2.0 * cfg_.kl_threshold) lr_ = std::max(lr_ / 1.5f, 1e-6f);
+    else if (kl < 0.5 * cfg_.kl_threshold) lr_ = std::min(lr_ * 1.5f, 1e-2f);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -521,6 +526,7 @@ inline void ppo::update_epoch(epoch_accumulator& acc) {
     const int num_mb = static_cast<int>(B / M);
     const Eigen::Map<const Eigen::VectorXf> adv(adv_buf_.data(), B), ret(ret_buf_.data(), B), val(val_buf_.data(), B);
     for (int ep = 0; ep < cfg_.mini_epochs; ++ep) {
+        double epoch_kl = 0;
         if (num_mb > 1 || M < B) {
             std::iota(perm_.begin(), perm_.end(), 0);
             for (Eigen::Index i = B - 1; i > 0; --i)
@@ -551,7 +557,10 @@ inline void ppo::update_epoch(epoch_accumulator& acc) {
             }
             acc.kl_sum += l.kl;
             ++acc.kl_n;
+            epoch_kl += l.kl;
         }
+        // rl_games' "standard" schedule: the mean KL of this mini-epoch's minibatches.
+        if (cfg_.adaptive_lr && cfg_.schedule_type == "standard") adapt_learning_rate(epoch_kl / num_mb);
     }
 }
 
