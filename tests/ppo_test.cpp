@@ -486,6 +486,29 @@ TEST_CASE("elemental train / eval: the files they write, bad input gets one clea
     CHECK(text.find("[elemental.config.range] --keep-best 3 evaluates at checkpoints, but --checkpoint-every is 0") !=
           std::string::npos);
 
+    // --init: the file gives the network, weights, normalisers and learning rate; the run's config
+    // the hyperparameters, and its config.json and policy say which; another network is refused.
+    json cont = read_json_file(std::string(ELEMENTAL_SOURCE_DIR) + "/tasks/cartpole/config.json");
+    cont["ppo"]["schedule_type"] = "standard";
+    cont["ppo"]["mini_epochs"] = 2;
+    write_file_atomic(dir / "continue.json", cont.dump());
+    const std::string continued = (dir / "continued").string();
+    std::tie(rc, text) = run_command(cli + " train --task cartpole --reward gt --epochs 1 --num-envs 32 --threads 1 --init " +
+                                     out + "/policy.json --config " + (dir / "continue.json").string() + " --out " + continued);
+    CHECK(rc == 0);
+    for (const json& c : {read_json_file(dir / "continued" / "config.json").at("ppo"),
+                          read_json_file(dir / "continued" / "policy.json").at("config")}) {
+        CHECK(c.at("schedule_type") == "standard");
+        CHECK(c.at("mini_epochs") == 2);
+    }
+    CHECK(read_json_file(dir / "continued" / "policy.json").at("actor") != policy.at("actor")); // it trained on
+    cont["ppo"]["hidden"] = {16};
+    write_file_atomic(dir / "other_net.json", cont.dump());
+    std::tie(rc, text) = run_command(cli + " train --task cartpole --reward gt --epochs 1 --num-envs 32 --threads 1 --init " +
+                                     out + "/policy.json --config " + (dir / "other_net.json").string() + " --out " + continued);
+    CHECK(rc != 0);
+    CHECK(text.find("[elemental.config.init] the policy's network is [32, 32] elu, the config's [16] elu") != std::string::npos);
+
     std::tie(rc, text) = run_command(cli + " eval --task ant --policy " + out + "/policy.json");
     CHECK(rc != 0);
     CHECK(text.find("[elemental.eval.task_mismatch]") != std::string::npos);

@@ -161,6 +161,10 @@ public:
     static ppo from_json(const json& j);
 
     [[nodiscard]] const ppo_config& config() const noexcept { return cfg_; }
+    /// Trains on with another config's hyperparameters (a continued run's: `elemental train
+    /// --init`): weights, normalisers, log-std and the current learning rate stay. The network
+    /// must be the same (hidden sizes and activation), else `[elemental.config.init]`.
+    void set_training_config(const ppo_config& c);
     [[nodiscard]] int obs_dim() const noexcept { return obs_dim_; }
     [[nodiscard]] int act_dim() const noexcept { return act_dim_; }
     [[nodiscard]] float learning_rate() const noexcept { return lr_; }

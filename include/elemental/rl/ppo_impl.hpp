@@ -749,6 +749,19 @@ inline json ppo::to_json() const {
             {"critic", rl_detail::mlp_to_json(critic_)}};
 }
 
+inline void ppo::set_training_config(const ppo_config& c) {
+    if (c.hidden != cfg_.hidden || c.act != cfg_.act) {
+        auto net = [](const ppo_config& x) {
+            std::string s = "[";
+            for (std::size_t i = 0; i < x.hidden.size(); ++i) s += (i ? ", " : "") + std::to_string(x.hidden[i]);
+            return s + "] " + to_string(x.act);
+        };
+        throw config_error("elemental.config.init", "the policy's network is " + net(cfg_) + ", the config's " + net(c) +
+                                                        ": a continued run keeps its network");
+    }
+    cfg_ = c;
+}
+
 inline ppo ppo::from_json(const json& j) {
     using rl_detail::bad_policy;
     if (!j.is_object() || j.value("format", std::string()) != "elemental.ppo")

@@ -134,6 +134,9 @@ int train_policy(const train_options& o, std::ostream& progress, bool tty, std::
                                                         " -> " + std::to_string(agent.act_dim()) + " policy; task " +
                                                         o.task + " needs " + std::to_string(spec.obs_dim) + " -> " +
                                                         std::to_string(spec.act_dim));
+    // A continued run trains with this run's hyperparameters (config.json below says which);
+    // the file gives the network, its weights, normalisers and learning rate.
+    if (!o.init.empty()) agent.set_training_config(pcfg);
 
     json resolved = {{"task", config_section(cfg, "task").is_null() ? json::object() : config_section(cfg, "task")},
                      {"ppo", pcfg.to_json()},
