@@ -297,7 +297,7 @@ TEST_CASE("elemental table --demo-picture-of: every cell's run and summary recor
     const int bad = sh("--demo-picture-of tallest", "bad");
     CHECK(WEXITSTATUS(bad) == 2);
     CHECK(read_file(root / "bad.err") ==
-          "elemental: [elemental.config.choice] --demo-picture-of = \"tallest\" is not one of first, best, longest\n");
+          "elemental: [elemental.config.choice] --demo-picture-of = \"tallest\" is not one of: best, first, longest\n");
     fs::remove_all(root);
 }
 #endif

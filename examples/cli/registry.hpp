@@ -99,10 +99,7 @@ inline std::vector<std::string> task_names() {
 inline const cli_task& cli_task_named(const std::string& name) {
     for (const auto& t : cli_task_registry())
         if (t.name == name) return t;
-    const config_error e = unknown_task_error(name, task_names());
-    if (const std::string hint = task_module_hint(); !hint.empty())
-        throw config_error(e.tag(), std::string(e.what()).substr(e.tag().size() + 3) + "; " + hint);
-    throw e;
+    throw unknown_task_error(name, task_names(), task_module_hint());
 }
 
 /// The registry as the grid and the jobs take their tasks.

@@ -405,8 +405,13 @@ struct grid_options {
 /// The values grid_options::demo_picture_of takes; another throws `[elemental.config.choice]`
 /// naming `what` (the option or key it came from).
 inline void check_demo_picture_of(const std::string& v, const std::string& what) {
-    if (v != "first" && v != "best" && v != "longest")
-        throw config_error("elemental.config.choice", what + " = \"" + v + "\" is not one of first, best, longest");
+    // The choices are run.demo_picture_of's (run/config.hpp), so the two cannot disagree.
+    const auto& fields = run_settings::fields().fields();
+    const auto f = std::find_if(fields.begin(), fields.end(), [](const auto& x) { return x.key == "demo_picture_of"; });
+    if (f == fields.end() || f->choices.count(v)) return;
+    std::string list;
+    for (const auto& c : f->choices) list += (list.empty() ? "" : ", ") + c;
+    throw config_error("elemental.config.choice", what + " = \"" + v + "\" is not one of: " + list);
 }
 
 /// The row ids asked for, in table order; unknown ids throw `[elemental.config.choice]`.

@@ -22,10 +22,12 @@ std::string task_name_of() {
 
 /// `[elemental.config.unknown_task]`: `name` is not one of `known` (listed in the message), as
 /// every lookup of a task by name reports it.
-inline config_error unknown_task_error(const std::string& name, const std::vector<std::string>& known) {
+inline config_error unknown_task_error(const std::string& name, const std::vector<std::string>& known,
+                                       const std::string& hint = "") {
     std::string list;
     for (const auto& n : known) list += (list.empty() ? "" : ", ") + n;
-    return config_error("elemental.config.unknown_task", "unknown task \"" + name + "\" (known: " + list + ")");
+    return config_error("elemental.config.unknown_task",
+                        "unknown task \"" + name + "\" (known: " + list + ")" + (hint.empty() ? "" : "; " + hint));
 }
 
 template <class... Worlds>

@@ -30,6 +30,8 @@ struct config_field {
     std::string option;
     /// The option is a flag; `negate`: the flag sets the field to false ("--no-reflection").
     bool is_flag = false, negate = false;
+    /// A string field's allowed values (empty: any).
+    std::set<std::string> choices;
     std::function<void(config_reader&, C&)> read;
     std::function<void(const C&, json&)> write;
     /// The option's text as the JSON value that `read` then checks (numbers stay numbers).
@@ -95,6 +97,7 @@ config_field<C> string_field(std::string key, std::string C::*member, std::set<s
     f.key = key;
     f.help = std::move(help);
     f.option = std::move(option);
+    f.choices = choices;
     f.read = [key, member, choices](config_reader& r, C& c) { c.*member = r.string(key, c.*member, choices); };
     f.write = [key, member](const C& c, json& j) { j[key] = c.*member; };
     f.from_text = [](const std::string& t) { return json(t); };
