@@ -12,7 +12,8 @@
 /// whatever the batch size or the block the column falls in.
 ///
 /// Rows are taken in panels of up to four packets; a row count that is not a whole number of
-/// packets (or, below one packet, of half packets) goes to Eigen's product. Everything is single precision, column-major, unit inner stride.
+/// packets (or, below one packet, of half packets) goes to Eigen's product. Everything is single
+/// precision, column-major, unit inner stride.
 #include <Eigen/Core>
 
 #include <algorithm>
@@ -154,6 +155,7 @@ template <class Act = gemm_detail::identity_op, class MW, class MX, class MY>
 bool small_gemm_nn(const MW& W, const float* bias, const MX& X, MY&& Y, const Act& act = {}) {
     const auto m = W.rows(), k = W.cols(), n = X.cols();
     eigen_assert(X.rows() == k && Y.rows() == m && Y.cols() == n);
+    eigen_assert(W.innerStride() == 1 && X.innerStride() == 1 && Y.innerStride() == 1); // column-major, contiguous columns
     return gemm_detail::with_row_panels(m, [&]<class P, int R>(Eigen::Index row0) {
         gemm_detail::nn_rows<P, R>(W.data() + row0, W.outerStride(), bias ? bias + row0 : nullptr, X.data(),
                                    X.outerStride(), Y.data() + row0, Y.outerStride(), k, n, act);
@@ -166,6 +168,7 @@ template <class MD, class MX, class MG>
 bool small_gemm_nt(const MD& D, const MX& X, MG&& G, bool accumulate) {
     const auto m = D.rows(), n = D.cols(), k = X.rows();
     eigen_assert(X.cols() == n && G.rows() == m && G.cols() == k);
+    eigen_assert(D.innerStride() == 1 && X.innerStride() == 1 && G.innerStride() == 1);
     return gemm_detail::with_row_panels(m, [&]<class P, int R>(Eigen::Index row0) {
         if (accumulate)
             gemm_detail::nt_rows<P, R, true>(D.data() + row0, D.outerStride(), X.data(), X.outerStride(), G.data() + row0,
