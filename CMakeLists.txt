@@ -70,10 +70,23 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/elementalConfig.cmake
               cmake/elemental_deps.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/elemental)
 
-# ---- our own targets: warnings and -march here only, never on the INTERFACE target.
+# ---- our own targets: warnings, -march and the optimisation level here only, never on the
+# INTERFACE target.
+# The level of our own programs (the command, its task module, the examples, the benchmarks),
+# after the build type's flags (the last -O wins). -O2 gives the same numbers as Release's -O3 (no
+# -ffast-math, FMA contraction off: the level changes no floating-point result) in ~20% less
+# compile time; with the small-matrix kernels' loops unrolled explicitly (rl/small_gemm.hpp) the PPO
+# update and Ant's step run as fast (README, "Performance"). Empty: the build type's flags.
+set(ELEMENTAL_OPTIMIZATION "-O2" CACHE STRING "Optimisation flag of the command, examples and benchmarks (empty: the build type's)")
 function(elemental_own_target tgt)
   # -Wmaybe-uninitialized: GCC 12 false positives inside Eigen's AVX-512 kernels.
   target_compile_options(${tgt} PRIVATE -Wall -Wextra -Wpedantic -Wno-unused-parameter -Wno-maybe-uninitialized)
+  # GCC 12's AVX-512 intrinsics start results from an undefined register (`__m512 __Y = __Y;`) and
+  # warn about it wherever they are inlined into non-system code (GCC bug 105593, fixed in 12.3):
+  # dozens of "'__Y' is used uninitialized" from the MLP's kernels (rl/small_gemm.hpp).
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 12.3)
+    target_compile_options(${tgt} PRIVATE -Wno-uninitialized)
+  endif()
   # No a*b+c fused into an FMA at the compiler's discretion: GCC's default (-ffp-contract=fast)
   # fuses where inlining happens to bring the operands together, so adding code to a translation
   # unit (a new task in tasks/all.hpp) changed the rounding of Ant's observation code, and Ant's
@@ -83,6 +96,9 @@ function(elemental_own_target tgt)
   target_compile_options(${tgt} PRIVATE -ffp-contract=off)
   if(ELEMENTAL_NATIVE)
     target_compile_options(${tgt} PRIVATE -march=native)
+  endif()
+  if(ELEMENTAL_OPTIMIZATION)
+    target_compile_options(${tgt} PRIVATE ${ELEMENTAL_OPTIMIZATION})
   endif()
 endfunction()
 

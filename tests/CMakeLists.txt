@@ -14,11 +14,12 @@ if(TARGET elemental_cli)
                            "ELEMENTAL_TASK_LIST=elemental::tasks_with_tests::all")
 endif()
 
-# The test programs' optimisation, after the build type's flags (the last -O wins). -O2 compiles
-# the suite in less time than Release's -O3 and gives the same numbers (no -ffast-math, FMA
-# contraction off: the level changes no floating-point result); the command, the examples and
-# the benchmarks keep the build type's flags.
-set(ELEMENTAL_TEST_OPTIMIZATION "-O2" CACHE STRING "Optimisation flag of the test programs (empty: the build type's)")
+# The test programs' optimisation, after the build type's flags and ELEMENTAL_OPTIMIZATION (the
+# last -O wins). -O2 compiles the suite in less time than Release's -O3 and gives the same numbers
+# (no -ffast-math, FMA contraction off: the level changes no floating-point result). Setting
+# ELEMENTAL_OPTIMIZATION to another level leaves the tests at this one, so that demo_test's
+# comparison of this program's and the command's files checks the levels agree.
+set(ELEMENTAL_TEST_OPTIMIZATION "-O2" CACHE STRING "Optimisation flag of the test programs (empty: ELEMENTAL_OPTIMIZATION's)")
 
 # One doctest main (compiled once), and the test units tests/<unit>_test.cpp: a new unit needs no
 # CMake edit. Every TEST_CASE is a ctest test named "<unit>: <case>" whichever way it is built.

@@ -3,7 +3,8 @@
 // run completes, demonstrates with the task's committed expert (Humanoid: a random policy's
 // demonstrations, given with --demos as a user's own would be) and writes a summary whose success is the
 // task's metric and in its range. `elemental tasks -v` lists them with their layouts. `--picture-of
-// longest` (demos) and `--demo-picture-of longest` (run) picture the longest demonstration.
+// longest` (demos) and `--demo-picture-of longest` (run) picture the longest demonstration. On Anymal and
+// Humanoid every baseline method (random, bc, irl, eureka, gt) completes too.
 #include "task_cli_helpers.hpp"
 
 #include <algorithm>
@@ -76,6 +77,35 @@ TEST_CASE("elemental run --task humanoid completes at a smoke budget on a random
     MESSAGE("humanoid smoke run: success (mean forward progress, m/s) " << success);
     CHECK(std::isfinite(success));
     CHECK(std::abs(success) < 5.0);
+}
+
+TEST_CASE("elemental run on Anymal and Humanoid: every baseline method completes at a smoke budget") {
+    REQUIRE_MESSAGE(!cli.empty(), "the elemental command is built with the tests");
+    // Anymal demonstrates with its committed expert, Humanoid with a random policy's demonstrations
+    // (as above); 100-step episodes keep each run within the smoke budget.
+    const auto dir = scratch("locomotion_methods_demos");
+    const fs::path humanoid_demos = dir / "humanoid_demos";
+    const fs::path cfg = smoke_config("humanoid", dir, json{{"max_episode_length", 100}});
+    REQUIRE(run({cli, "demos", "--task", "humanoid", "--config", cfg.string(), "--policy", "random", "--num", "2", "--seed",
+                 "2", "--no-random-demo", "--out", humanoid_demos.string()},
+                dir / "demos.log") == 0);
+    for (const std::string task : {"anymal", "humanoid"}) {
+        std::vector<std::string> extra;
+        if (task == "humanoid") extra = {"--demos", humanoid_demos.string()};
+        for (const std::string method : {"random", "bc", "irl", "eureka", "gt"}) {
+            CAPTURE(task);
+            CAPTURE(method);
+            std::vector<std::string> args = {"--method", method};
+            args.insert(args.end(), extra.begin(), extra.end());
+            const json s = smoke_run(task, json{{"max_episode_length", 100}}, args, method);
+            CHECK(s.at("task") == task);
+            CHECK(s.at("method") == method);
+            const double success = s.at("best").at("eval").at("success").get<double>();
+            MESSAGE(task << " --method " << method << ": success " << success);
+            CHECK(std::isfinite(success));
+            if (task == "anymal") CHECK(success <= 0.0); // minus a tracking error
+        }
+    }
 }
 
 TEST_CASE("elemental demos --picture-of longest and run --demo-picture-of longest: the picture shows the longest demonstration") {

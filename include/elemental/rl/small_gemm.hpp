@@ -26,6 +26,11 @@
 #pragma GCC diagnostic ignored "-Wignored-attributes"
 #endif
 
+// The register blocks are arrays indexed by loops of fixed trip count (R, C); they stay in
+// registers only when those loops are unrolled completely, which GCC does by itself at -O3 but not
+// at -O2 (there the 60 -> [32, 32] -> 8 update ran at half the speed: bench_ppo, 2026-12-21).
+#define ELEMENTAL_GEMM_UNROLL _Pragma("GCC unroll 64")
+
 namespace elemental::rl_detail {
 
 namespace gemm_detail {
@@ -61,20 +66,27 @@ EIGEN_STRONG_INLINE void nn_block(const float* A, Index lda, const float* bias, 
     using namespace Eigen::internal;
     constexpr int L = lanes<P>;
     P acc[R][C];
+    ELEMENTAL_GEMM_UNROLL
     for (int r = 0; r < R; ++r) {
         const P b = bias ? ploadu<P>(bias + r * L) : pzero(P{});
+        ELEMENTAL_GEMM_UNROLL
         for (int c = 0; c < C; ++c) acc[r][c] = b;
     }
     const float* x = X + j0 * ldx;
     for (Index k = 0; k < K; ++k) {
         P a[R];
+        ELEMENTAL_GEMM_UNROLL
         for (int r = 0; r < R; ++r) a[r] = ploadu<P>(A + k * lda + r * L);
+        ELEMENTAL_GEMM_UNROLL
         for (int c = 0; c < C; ++c) {
             const P s = pset1<P>(x[c * ldx + k]);
+            ELEMENTAL_GEMM_UNROLL
             for (int r = 0; r < R; ++r) acc[r][c] = pmadd(a[r], s, acc[r][c]);
         }
     }
+    ELEMENTAL_GEMM_UNROLL
     for (int c = 0; c < C; ++c)
+        ELEMENTAL_GEMM_UNROLL
         for (int r = 0; r < R; ++r) pstoreu(Y + (j0 + c) * ldy + r * L, act.packetOp(acc[r][c]));
 }
 
@@ -94,18 +106,25 @@ EIGEN_STRONG_INLINE void nt_block(const float* D, Index ldd, const float* X, Ind
     using namespace Eigen::internal;
     constexpr int L = lanes<P>;
     P acc[R][C];
+    ELEMENTAL_GEMM_UNROLL
     for (int r = 0; r < R; ++r)
+        ELEMENTAL_GEMM_UNROLL
         for (int c = 0; c < C; ++c) acc[r][c] = pzero(P{});
     for (Index j = 0; j < N; ++j) {
         P d[R];
+        ELEMENTAL_GEMM_UNROLL
         for (int r = 0; r < R; ++r) d[r] = ploadu<P>(D + j * ldd + r * L);
         const float* x = X + j * ldx + k0;
+        ELEMENTAL_GEMM_UNROLL
         for (int c = 0; c < C; ++c) {
             const P s = pset1<P>(x[c]);
+            ELEMENTAL_GEMM_UNROLL
             for (int r = 0; r < R; ++r) acc[r][c] = pmadd(d[r], s, acc[r][c]);
         }
     }
+    ELEMENTAL_GEMM_UNROLL
     for (int c = 0; c < C; ++c)
+        ELEMENTAL_GEMM_UNROLL
         for (int r = 0; r < R; ++r) {
             float* g = G + (k0 + c) * ldg + r * L;
             pstoreu(g, Accumulate ? padd(ploadu<P>(g), acc[r][c]) : acc[r][c]);
@@ -180,6 +199,8 @@ bool small_gemm_nt(const MD& D, const MX& X, MG&& G, bool accumulate) {
 }
 
 } // namespace elemental::rl_detail
+
+#undef ELEMENTAL_GEMM_UNROLL
 
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop
