@@ -15,12 +15,14 @@ namespace {
 feedback_data box2_example() {
     feedback_data d;
     d.names = {"forward_velocity", "uprightness", "heading_alignment"};
-    d.demo_means = Eigen::Vector3d(0.57, 0.94, 0.91);
+    // (dynamic vectors written directly: GCC 12 at -O2 warns -Warray-bounds on a Vector3d assigned to a
+    // VectorXd, an AVX-512 packet path Eigen guards by the size at run time)
+    d.demo_means = (Eigen::VectorXd(3) << 0.57, 0.94, 0.91).finished();
     d.demo_episode_length = 1000;
-    d.policy_means = Eigen::Vector3d(0.4, 0.99, 0.99);
+    d.policy_means = (Eigen::VectorXd(3) << 0.4, 0.99, 0.99).finished();
     d.policy_irl_reward = 0.05;
     d.policy_episode_length = 691.47;
-    d.weights = Eigen::Vector3d(0.693, -0.107, -0.201);
+    d.weights = (Eigen::VectorXd(3) << 0.693, -0.107, -0.201).finished();
     d.nonfinite = {0, 12, 0};
     return d;
 }
