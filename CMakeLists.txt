@@ -38,6 +38,7 @@ target_link_libraries(elemental INTERFACE Eigen3::Eigen nlohmann_json::nlohmann_
 
 # Optional components, each a separate INTERFACE target so that a consumer who only uses the IRL
 # math does not link Bullet, OSMesa or curl.
+option(ELEMENTAL_BULLET_DOUBLE "Link Bullet's double-precision build (OFF: Debian's single-precision one)" ON)
 include(cmake/elemental_deps.cmake)
 add_library(elemental_physics INTERFACE)
 add_library(elemental::physics ALIAS elemental_physics)

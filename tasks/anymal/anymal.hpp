@@ -467,7 +467,7 @@ private:
         m.getRotation(q);
         return q;
     }
-    static btVector3 to_bt(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+    static btVector3 to_bt(const Eigen::Vector3d& v) { return btVector3(v.x(), v.y(), v.z()); }
 
     /// One collision primitive of robots.md 5.3 in base coordinates at the zero pose.
     enum class shape_kind { box, capsule_x, capsule_y, capsule_z, sphere };

@@ -350,13 +350,13 @@ public:
         double e = 0;
         for (int leg = 0; leg < num_legs; ++leg) {
             const btVector3 foot = body_->localPosToWorld(2 * leg + 1, btVector3(0, 0, 0.5 * leg_length));
-            e = std::max(e, (foot - foot_anchor(leg)).length());
+            e = std::max<double>(e, (foot - foot_anchor(leg)).length());
         }
         return e;
     }
     [[nodiscard]] static btVector3 foot_anchor(int leg) {
         const double a = leg_angle(leg);
-        return {leg_outer_offset * std::cos(a), leg_outer_offset * std::sin(a), leg_radius};
+        return btVector3(leg_outer_offset * std::cos(a), leg_outer_offset * std::sin(a), leg_radius);
     }
     [[nodiscard]] static double leg_angle(int leg) { return 2.0 * M_PI / 3.0 * leg; }
     [[nodiscard]] double knee_target(int leg) const { return drives_[static_cast<std::size_t>(leg)]->target(); }

@@ -624,9 +624,9 @@ private:
         return std::hypot(cfg_.target_x - p.x(), cfg_.target_y - p.y());
     }
 
-    static btVector3 to_bt(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+    static btVector3 to_bt(const Eigen::Vector3d& v) { return btVector3(v.x(), v.y(), v.z()); }
     static btMatrix3x3 to_bt(const Eigen::Matrix3d& R) {
-        return {R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2)};
+        return btMatrix3x3(R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2));
     }
     static btQuaternion rotation_of(const Eigen::Matrix3d& R) {
         btQuaternion q;

@@ -32,6 +32,7 @@
 #include <array>
 #include <cmath>
 #include <optional>
+#include <type_traits>
 
 namespace elemental::render {
 
@@ -318,7 +319,10 @@ private:
         glPushMatrix();
         btScalar m[16];
         d.pose.getOpenGLMatrix(m);
-        glMultMatrixd(m);
+        if constexpr (std::is_same_v<btScalar, double>)
+            glMultMatrixd(reinterpret_cast<const GLdouble*>(m));
+        else
+            glMultMatrixf(reinterpret_cast<const GLfloat*>(m)); // Bullet's single-precision build
         glColor4f(d.color[0], d.color[1], d.color[2], 1.0f);
         const btCollisionShape* s = d.shape;
         switch (s->getShapeType()) {

@@ -4,7 +4,9 @@
 /// pools (Bullet's defaults cost ~4 MB and 10+ ms per world), a configurable solver, and helpers
 /// to build articulated bodies. Includes Bullet; only task headers and the renderer include it.
 /// We link Bullet's double-precision build (pkg-config bullet-float64 defines
-/// BT_USE_DOUBLE_PRECISION); the check below catches a translation unit built without it.
+/// BT_USE_DOUBLE_PRECISION); the check below catches a translation unit built without it. A build
+/// with ELEMENTAL_BULLET_DOUBLE=OFF (CMake) links the single-precision one and defines
+/// ELEMENTAL_BULLET_SINGLE instead.
 #include <btBulletDynamicsCommon.h>
 #include <BulletDynamics/Featherstone/btMultiBody.h>
 #include <BulletDynamics/Featherstone/btMultiBodyConstraint.h>
@@ -18,7 +20,11 @@
 #include <memory>
 #include <vector>
 
-#ifndef BT_USE_DOUBLE_PRECISION
+#if defined(ELEMENTAL_BULLET_SINGLE)
+#ifdef BT_USE_DOUBLE_PRECISION
+#error "this elemental build links Bullet's single-precision build (ELEMENTAL_BULLET_DOUBLE=OFF), but BT_USE_DOUBLE_PRECISION is defined"
+#endif
+#elif !defined(BT_USE_DOUBLE_PRECISION)
 #error "elemental links Bullet's double-precision build: compile with the flags of pkg-config bullet-float64 (target elemental::physics)"
 #endif
 
