@@ -75,9 +75,10 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/elementalConfig.cmake
 # INTERFACE target.
 # The level of our own programs (the command, its task module, the examples, the benchmarks),
 # after the build type's flags (the last -O wins). -O2 gives the same numbers as Release's -O3 (no
-# -ffast-math, FMA contraction off: the level changes no floating-point result) in ~20% less
-# compile time; with the small-matrix kernels' loops unrolled explicitly (rl/small_gemm.hpp) the PPO
-# update and Ant's step run as fast (README, "Performance"). Empty: the build type's flags.
+# -ffast-math, FMA contraction off: the level changes no floating-point result) in ~12% less
+# compile time (Cartpole's command unit: 76 CPU-s against 86); with the small-matrix kernels'
+# loops unrolled explicitly (rl/small_gemm.hpp) the PPO update and Ant's step run as fast
+# (README, "Performance"). Empty: the build type's flags.
 set(ELEMENTAL_OPTIMIZATION "-O2" CACHE STRING "Optimisation flag of the command, examples and benchmarks (empty: the build type's)")
 function(elemental_own_target tgt)
   # -Wmaybe-uninitialized: GCC 12 false positives inside Eigen's AVX-512 kernels.
