@@ -18,21 +18,6 @@ namespace {
 
 const std::vector<std::string> hand_tasks = {"allegro_hand", "shadow_hand"};
 
-/// Demonstrations of uniform-random actions (`elemental demos --policy random`) on `task`, made once per task.
-fs::path random_demos(const std::string& task) {
-    static std::map<std::string, fs::path> made;
-    if (auto it = made.find(task); it != made.end()) return it->second;
-    const auto dir = scratch("demos_" + task);
-    const fs::path d = dir / "demos";
-    const fs::path cfg = smoke_config(task, dir, json{{"max_episode_length", 100}});
-    const int rc = run({cli, "demos", "--task", task, "--config", cfg.string(), "--policy", "random", "--num", "3", "--seed", "2",
-                        "--no-random-demo", "--out", d.string()},
-                       dir / "demos.log");
-    INFO("log: " << elemental::read_file(dir / "demos.log"));
-    REQUIRE(rc == 0);
-    return made[task] = d;
-}
-
 } // namespace
 
 TEST_CASE("elemental tasks -v lists allegro_hand and shadow_hand with their layouts") {

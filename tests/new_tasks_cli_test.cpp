@@ -64,12 +64,7 @@ TEST_CASE("elemental run --task humanoid completes at a smoke budget on a random
     REQUIRE_MESSAGE(!cli.empty(), "the elemental command is built with the tests");
     // Demonstrations of uniform-random actions given with --demos (README, "Add your own task":
     // your own demonstrations), 100-step episodes: the path that needs no expert.
-    const auto dir = scratch("humanoid_demos");
-    const fs::path demos = dir / "demos";
-    const fs::path cfg = smoke_config("humanoid", dir, json{{"max_episode_length", 100}});
-    REQUIRE(run({cli, "demos", "--task", "humanoid", "--config", cfg.string(), "--policy", "random", "--num", "3", "--seed", "2",
-                 "--no-random-demo", "--out", demos.string()},
-                dir / "demos.log") == 0);
+    const fs::path demos = random_demos("humanoid");
     REQUIRE(fs::exists(demos / "visual_demo.png"));
     const json s = smoke_run("humanoid", json{{"max_episode_length", 100}}, {"--demos", demos.string()});
     CHECK(s.at("task") == "humanoid");
@@ -83,12 +78,7 @@ TEST_CASE("elemental run on Anymal and Humanoid: every baseline method completes
     REQUIRE_MESSAGE(!cli.empty(), "the elemental command is built with the tests");
     // Anymal demonstrates with its committed expert, Humanoid with a random policy's demonstrations
     // (as above); 100-step episodes keep each run within the smoke budget.
-    const auto dir = scratch("locomotion_methods_demos");
-    const fs::path humanoid_demos = dir / "humanoid_demos";
-    const fs::path cfg = smoke_config("humanoid", dir, json{{"max_episode_length", 100}});
-    REQUIRE(run({cli, "demos", "--task", "humanoid", "--config", cfg.string(), "--policy", "random", "--num", "2", "--seed",
-                 "2", "--no-random-demo", "--out", humanoid_demos.string()},
-                dir / "demos.log") == 0);
+    const fs::path humanoid_demos = random_demos("humanoid");
     for (const std::string task : {"anymal", "humanoid"}) {
         std::vector<std::string> extra;
         if (task == "humanoid") extra = {"--demos", humanoid_demos.string()};

@@ -11,6 +11,7 @@
 
 #include <fcntl.h>
 #include <filesystem>
+#include <map>
 #include <string>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -105,6 +106,22 @@ inline json smoke_run(const std::string& task, const json& task_keys = json::obj
     REQUIRE(fs::exists(out / "summary.json"));
     CHECK(fs::exists(out / "demos" / "demos.json"));
     return read_json_file(out / "summary.json");
+}
+
+/// Demonstrations of uniform-random actions (`elemental demos --policy random`, 3 of 100-step
+/// episodes, seed 2) on `task`: the path that needs no expert. Made once per task and process.
+inline fs::path random_demos(const std::string& task) {
+    static std::map<std::string, fs::path> made;
+    if (auto it = made.find(task); it != made.end()) return it->second;
+    const auto dir = scratch("demos_" + task);
+    const fs::path d = dir / "demos";
+    const fs::path cfg = smoke_config(task, dir, json{{"max_episode_length", 100}});
+    const int rc = run({cli, "demos", "--task", task, "--config", cfg.string(), "--policy", "random", "--num", "3", "--seed", "2",
+                        "--no-random-demo", "--out", d.string()},
+                       dir / "demos.log");
+    INFO("log: " << read_file(dir / "demos.log"));
+    REQUIRE(rc == 0);
+    return made[task] = d;
 }
 
 } // namespace elemental::task_cli
