@@ -33,19 +33,16 @@ file(GLOB ELEMENTAL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*
 # headers alone: 37 of its 53 CPU-s of parsing), which is what kept the suite's build near 25 min.
 # OFF: one program per unit (`cmake --build build --target test_<unit>` builds one alone).
 option(ELEMENTAL_TEST_UNITY "Compile the test units in groups, one translation unit per group" ON)
-# The groups: units that use the same headers go together. A unit's static initialisers run in
+# Two groups (2026-12-25): the framework's inline code and Eigen's, Bullet's and nlohmann's
+# templates are compiled once per group, and the suite's build is CPU-bound on 2 cores, so fewer
+# groups build sooner: the 8 groups of 2026-12-17 compiled in 383 CPU-s, these two in ~210
+# (README, "Performance"). A unit's static initialisers run in
 # every test of its program, so a process-wide setting made at start-up is shared, never made per
 # unit (tests/temp_cache.hpp: the one private XDG_CACHE_HOME of a program). A unit in no group
 # gets a program of its own.
 set(ELEMENTAL_TEST_GROUPS
-  "locomotion:ant,humanoid,anymal,cartpole,bullet_world,concepts"
-  "manipulation:allegro_hand,shadow_hand,franka_cabinet,ballbalance,quadcopter"
-  "pictures:allegro_hand_picture,shadow_hand_picture,franka_cabinet_picture,render,demo,report"
-  "learning:ppo,mlp,small_gemm,gae,loop,irl,table"
-  "features:features_compile,features_extract,features_probe,feedback,offline"
-  "methods:ablation,baselines,prompt,features_isolation,jobs"
-  "vlm:vlm_cache,vlm_core,vlm_openai,vlm_cli_faults,vlm_note_cli"
-  "commands:cli_run,custom_task_cli,human_feedback,locomotion_picture,readme_walk,report_methods,hand_tasks_cli,franka_cabinet_cli,new_tasks_cli")
+  "robots:ant,humanoid,anymal,cartpole,bullet_world,concepts,allegro_hand,shadow_hand,franka_cabinet,ballbalance,quadcopter,allegro_hand_picture,shadow_hand_picture,franka_cabinet_picture,render,demo,report,ablation,baselines,prompt,features_isolation,jobs"
+  "framework:ppo,mlp,small_gemm,gae,loop,irl,table,features_compile,features_extract,features_probe,feedback,offline,vlm_cache,vlm_core,vlm_openai,vlm_cli_faults,vlm_note_cli,cli_run,custom_task_cli,human_feedback,locomotion_picture,readme_walk,report_methods,hand_tasks_cli,franka_cabinet_cli,new_tasks_cli")
 
 # A test program with its sources and the units whose cases it holds.
 function(elemental_test_program tgt units)
