@@ -15,11 +15,13 @@ if(TARGET elemental_cli)
 endif()
 
 # The test programs' optimisation, after the build type's flags and ELEMENTAL_OPTIMIZATION (the
-# last -O wins). -O2 compiles the suite in less time than Release's -O3 and gives the same numbers
-# (no -ffast-math, FMA contraction off: the level changes no floating-point result). Setting
+# last -O wins). -O1 compiles the suite in less time than -O2 or Release's -O3 and gives the same
+# numbers (no -ffast-math, FMA contraction off: the level changes no floating-point result); the
+# heavy computing of the tests is in the command, at its own level, and in Bullet. The two test
+# groups took 155 CPU-s at -O1 against 246 at -O2, the suite's run the same (README). Setting
 # ELEMENTAL_OPTIMIZATION to another level leaves the tests at this one, so that demo_test's
 # comparison of this program's and the command's files checks the levels agree.
-set(ELEMENTAL_TEST_OPTIMIZATION "-O2" CACHE STRING "Optimisation flag of the test programs (empty: ELEMENTAL_OPTIMIZATION's)")
+set(ELEMENTAL_TEST_OPTIMIZATION "-O1" CACHE STRING "Optimisation flag of the test programs (empty: ELEMENTAL_OPTIMIZATION's)")
 
 # One doctest main (compiled once), and the test units tests/<unit>_test.cpp: a new unit needs no
 # CMake edit. Every TEST_CASE is a ctest test named "<unit>: <case>" whichever way it is built.
