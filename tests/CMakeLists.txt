@@ -37,7 +37,7 @@ file(GLOB ELEMENTAL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*
 option(ELEMENTAL_TEST_UNITY "Compile the test units in groups, one translation unit per group" ON)
 # Two groups (2026-12-25): the framework's inline code and Eigen's, Bullet's and nlohmann's
 # templates are compiled once per group, and the suite's build is CPU-bound on 2 cores, so fewer
-# groups build sooner: the 8 groups of 2026-12-17 compiled in 383 CPU-s, these two in ~210
+# groups build sooner: the 8 groups of 2026-12-17 compiled in 383 CPU-s at -O2, these two in 246
 # (README, "Performance"). A unit's static initialisers run in
 # every test of its program, so a process-wide setting made at start-up is shared, never made per
 # unit (tests/temp_cache.hpp: the one private XDG_CACHE_HOME of a program). A unit in no group
