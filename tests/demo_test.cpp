@@ -16,10 +16,12 @@
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <numeric>
 
 using namespace elemental;
 namespace fs = std::filesystem;
@@ -484,6 +486,88 @@ TEST_CASE("Ant's demonstrations: this program and the command write the same byt
         CHECK(slurp(here / f) == slurp(there / f));
     }
 }
+
+TEST_CASE("--best-of: the most successful of more episodes, the same trajectories and picture as in the full rollout, recorded") {
+    // Random Cartpole episodes (success = length): 12 rolled out, the 3 longest kept in their order.
+    rollout_options all;
+    all.num_demos = 12;
+    all.seed = 5;
+    rollout_options best = all;
+    best.num_demos = 3;
+    best.best_of = 12;
+    const demo_set full = rollout_demos<tasks::cartpole>({}, random_policy(2), all);
+    const demo_set kept = rollout_demos<tasks::cartpole>({}, random_policy(2), best);
+    REQUIRE(full.size() == 12);
+    REQUIRE(kept.size() == 3);
+    CHECK(full.rolled_out == 0);
+    CHECK(kept.rolled_out == 12);
+    std::vector<int> order(12);
+    std::iota(order.begin(), order.end(), 0);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+        return full.trajectories[static_cast<std::size_t>(a)].length() > full.trajectories[static_cast<std::size_t>(b)].length();
+    });
+    std::vector<int> want(order.begin(), order.begin() + 3);
+    std::sort(want.begin(), want.end());
+    CHECK(full.most_successful(3) == want);
+    for (int k = 0; k < 3; ++k) {
+        CAPTURE(k);
+        const auto& a = kept.trajectories[static_cast<std::size_t>(k)];
+        const auto& b = full.trajectories[static_cast<std::size_t>(want[static_cast<std::size_t>(k)])];
+        REQUIRE(a.length() == b.length());
+        CHECK(a.obs == b.obs);
+        CHECK(a.actions == b.actions);
+    }
+    MESSAGE("random lengths " << full.stats().mean_length << " on average, the kept three " << kept.stats().mean_length);
+    CHECK(kept.stats().mean_success >= full.stats().mean_success);
+
+    // On disk: the header says so, and it reads back.
+    const fs::path dir = scratch("best_of");
+    save_demos(dir, kept);
+    const json h = json::parse(slurp(dir / "demos.json"));
+    CHECK(h.at("selection") == json{{"kept", "most successful"}, {"rolled_out", 12}});
+    CHECK(load_demos(dir, cartpole_spec()).rolled_out == 12);
+    const fs::path off = scratch("best_of_off");
+    save_demos(off, full);
+    CHECK_FALSE(json::parse(slurp(off / "demos.json")).contains("selection"));
+
+    // The picture: kept trajectory k is drawn as the full rollout's trajectory want[k] is.
+    demo::visual_options vo;
+    vo.width = vo.height = 96;
+    const auto rec = demo::record_demos<tasks::cartpole>({}, random_policy(2), best, vo, demo::picture_choice::parse("1", "x"));
+    CHECK(rec.demos.size() == 3);
+    CHECK(rec.pictured == 1);
+    const auto ref = demo::record_demos<tasks::cartpole>({}, random_policy(2), all, vo, {demo::picture_choice::index, want[1]});
+    CHECK(rec.picture.rgba == ref.picture.rgba);
+
+    // A selection smaller than the set is refused, from JSON too.
+    rollout_options bad = best;
+    bad.best_of = 2;
+    CHECK_THROWS_AS(rollout_demos<tasks::cartpole>({}, random_policy(2), bad), config_error);
+    CHECK_THROWS_AS(rollout_options::from_json(json{{"num_demos", 5}, {"best_of", 4}}), config_error);
+    CHECK(rollout_options::from_json(json{{"num_demos", 5}, {"best_of", 0}}).episodes() == 5);
+    CHECK(rollout_options::from_json(json{{"num_demos", 5}, {"best_of", 20}}).episodes() == 20);
+}
+
+#ifdef ELEMENTAL_CLI_PATH
+TEST_CASE("`elemental demos --best-of`: the command keeps the most successful, says so, and refuses a selection below --num") {
+    const std::string cli = ELEMENTAL_CLI_PATH;
+    REQUIRE_FALSE(cli.empty());
+    const fs::path d = scratch("cli_best_of"), f = scratch("cli_best_of_full");
+    const std::string base = cli + " demos --task cartpole --policy random --seed 3 --no-random-demo --out ";
+    REQUIRE(std::system((base + d.string() + " --num 2 --best-of 8 > " + (d / "log.txt").string() + " 2>&1").c_str()) == 0);
+    REQUIRE(std::system((base + f.string() + " --num 8 > " + (f / "log.txt").string() + " 2>&1").c_str()) == 0);
+    const demo_set kept = load_demos(d, cartpole_spec()), full = load_demos(f, cartpole_spec());
+    REQUIRE(kept.size() == 2);
+    CHECK(kept.rolled_out == 8);
+    const std::vector<int> want = full.most_successful(2);
+    for (int k = 0; k < 2; ++k)
+        CHECK(kept.trajectories[static_cast<std::size_t>(k)].obs == full.trajectories[static_cast<std::size_t>(want[static_cast<std::size_t>(k)])].obs);
+    CHECK(slurp(d / "log.txt").find("the 2 most successful of 8 episodes (--best-of)") != std::string::npos);
+    const std::string bad = base + d.string() + " --num 3 --best-of 2 2> " + (d / "err.txt").string();
+    CHECK(std::system(bad.c_str()) != 0);
+    CHECK(slurp(d / "err.txt") == "elemental: [elemental.config.range] --best-of 2 must be 0 (off) or at least --num 3\n");
+}
+#endif
 
 TEST_CASE("picture choice: first, an index, best (highest success, then longest) and longest (then highest success), a bad name throws") {
     CHECK(demo::picture_choice::parse("first", "x").kind == demo::picture_choice::index);

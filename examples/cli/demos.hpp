@@ -66,6 +66,7 @@ struct demos_options {
     std::string task, out, config, policy;
     std::string actions = "mean";
     int num = 5, width = 512, height = 512, frames = 8, supersample = 2;
+    int best_of = 0; ///< roll out this many and keep the `num` most successful (0: off)
     std::string picture_of = "0"; ///< a trajectory index, first, best or longest (demo::picture_choice)
     std::uint64_t seed = 1;
     bool no_random = false;
@@ -85,6 +86,10 @@ void demos_for(const demos_options& o) {
     ro.num_demos = o.num;
     ro.seed = o.seed;
     ro.action_mode = o.actions;
+    ro.best_of = o.best_of;
+    if (o.best_of != 0 && o.best_of < o.num)
+        throw config_error("elemental.config.range", "--best-of " + std::to_string(o.best_of) +
+                                                         " must be 0 (off) or at least --num " + std::to_string(o.num));
     ro.policy_name = o.policy.empty() ? "tasks/" + o.task + "/expert.json" : o.policy;
     const demo::picture_choice choice = demo::picture_choice::parse(o.picture_of, "--picture-of");
     if (choice.kind == demo::picture_choice::index && choice.which >= o.num)
@@ -107,6 +112,8 @@ void demos_for(const demos_options& o) {
     const auto st = rec.demos.stats();
     std::cout << "wrote " << rec.demos.size() << " demonstrations of " << spec.name << " to " << out.string()
               << " (policy " << ro.policy_name << ", " << o.actions << " actions, seed " << o.seed << ")\n";
+    if (o.best_of > 0)
+        std::cout << "  the " << rec.demos.size() << " most successful of " << o.best_of << " episodes (--best-of)\n";
     std::cout << "  episode lengths:";
     for (int l : st.lengths) std::cout << " " << l;
     std::cout << "\n  mean return " << st.mean_return << ", " << spec.success_name << " " << st.mean_success
@@ -126,6 +133,10 @@ inline void register_demos(CLI::App& app) {
                     "Policy: a PPO policy file (default tasks/<task>/expert.json), random, or linear:k0,k1,...");
     cmd->add_option("--actions", o->actions, "mean (deterministic) or sample")->check(CLI::IsMember({"mean", "sample"}));
     cmd->add_option("-n,--num", o->num, "Number of demonstrations")->check(CLI::Range(1, 10000));
+    cmd->add_option("--best-of", o->best_of,
+                    "Addition of ours: roll out this many episodes and keep the --num most successful by the task's "
+                    "metric (0: off, every episode kept; recorded in demos.json)")
+        ->check(CLI::Range(0, 100000));
     cmd->add_option("-s,--seed", o->seed, "Seed");
     cmd->add_option("--picture-of", o->picture_of,
                     "Which demonstration the visual demo shows: an index (default 0), first, best (highest success) or longest");

@@ -6,7 +6,9 @@
 ///
 ///   demos.json              header: format "elemental.demos", version 1, task, dimensions,
 ///                           observation layout, per-trajectory lengths / returns / success,
-///                           the policy that produced them, the seed, and the array files
+///                           the policy that produced them, the seed, and the array files;
+///                           "selection" {"kept": "most successful", "rolled_out": M} when the
+///                           set is the most successful of M episodes (`--best-of`, ours)
 ///   observations.npy        float32 (T_total, obs_dim): s_t, the state each action was taken in
 ///   next_observations.npy   float32 (T_total, obs_dim): s_{t+1}, the state the step reached (the
 ///                           terminal state on a trajectory's last step); the ground-truth reward
@@ -33,6 +35,7 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
@@ -78,9 +81,39 @@ struct demo_set {
     std::string policy;             ///< where the actions came from (expert file, "pd", "random")
     std::string action_mode = "mean"; ///< "mean" (deterministic) or "sample"
     std::uint64_t seed = 0;
+    /// Episodes rolled out when only the most successful were kept (`keep_most_successful`; an
+    /// option of ours, `elemental demos --best-of`); 0: every rolled-out episode is here.
+    int rolled_out = 0;
     std::vector<demo_trajectory> trajectories;
 
     [[nodiscard]] int size() const noexcept { return static_cast<int>(trajectories.size()); }
+
+    /// The indices of the `k` most successful trajectories by the task's metric (`success_of`;
+    /// ties go to the longer, then to the earlier), in their recorded order.
+    [[nodiscard]] std::vector<int> most_successful(int k) const {
+        if (k < 1 || k > size())
+            throw config_error("elemental.config.range", "keep the " + std::to_string(k) + " most successful of " +
+                                                             std::to_string(size()) + " trajectories");
+        std::vector<int> order(static_cast<std::size_t>(size()));
+        std::iota(order.begin(), order.end(), 0);
+        std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+            const double sa = success_of(a), sb = success_of(b);
+            if (sa != sb) return sa > sb;
+            return trajectories[static_cast<std::size_t>(a)].length() > trajectories[static_cast<std::size_t>(b)].length();
+        });
+        order.resize(static_cast<std::size_t>(k));
+        std::sort(order.begin(), order.end());
+        return order;
+    }
+
+    /// Keeps only the trajectories `keep` (indices, in that order) and records how many were
+    /// rolled out.
+    void keep_only(const std::vector<int>& keep) {
+        std::vector<demo_trajectory> kept;
+        for (int i : keep) kept.push_back(std::move(trajectories.at(static_cast<std::size_t>(i))));
+        if (rolled_out == 0) rolled_out = size();
+        trajectories = std::move(kept);
+    }
 
     /// The task's success metric of trajectory i: its length for episode-length tasks, the mean
     /// per-step signal for mean-per-step tasks (reference/isaacgym_tasks.md).
@@ -201,6 +234,7 @@ inline void save_demos(const std::filesystem::path& dir, const demo_set& d) {
                     {"per_trajectory", st.success},
                     {"mean", st.mean_success}};
     h["policy"] = {{"source", d.policy}, {"actions", d.action_mode}};
+    if (d.rolled_out > 0) h["selection"] = {{"kept", "most successful"}, {"rolled_out", d.rolled_out}};
     h["seed"] = d.seed;
     auto arr = [](const char* file, const char* dtype, std::vector<std::int64_t> shape) {
         return json{{"file", file}, {"dtype", dtype}, {"shape", shape}};
@@ -282,6 +316,7 @@ inline demo_set load_demos(const std::filesystem::path& dir, const task_spec* sp
         d.action_mode = h["policy"].value("actions", "mean");
     }
     if (h.contains("seed") && h["seed"].is_number_unsigned()) d.seed = h["seed"].get<std::uint64_t>();
+    if (h.contains("selection") && h["selection"].is_object()) d.rolled_out = h["selection"].value("rolled_out", 0);
 
     const std::int64_t N = need_int("num_trajectories"), T = need_int("total_steps");
     if (N < 1) demo_fail("shape", hp, "num_trajectories = " + std::to_string(N) + " must be >= 1");

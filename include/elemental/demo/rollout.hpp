@@ -36,15 +36,32 @@ struct rollout_options {
     int threads = 1;         ///< stepping threads (results do not depend on it)
     std::string policy_name; ///< recorded in the header: where the actions came from
     std::string action_mode = "mean"; ///< recorded: "mean" or "sample"
+    /// An option of ours (0: off, the paper's way): roll out this many episodes and keep the
+    /// `num_demos` most successful by the task's metric (demo_set::most_successful), so that a
+    /// partly trained expert's demonstrations are its successful episodes. The header records it.
+    int best_of = 0;
+
+    /// Episodes to roll out: `best_of` when set, else `num_demos`.
+    [[nodiscard]] int episodes() const { return best_of > 0 ? best_of : num_demos; }
+    /// `best_of` is 0 or at least `num_demos`.
+    void check() const {
+        if (num_demos < 1)
+            throw config_error("elemental.config.range", "demos.num_demos = " + std::to_string(num_demos) + " must be >= 1");
+        if (best_of != 0 && best_of < num_demos)
+            throw config_error("elemental.config.range", "demos.best_of = " + std::to_string(best_of) +
+                                                             " must be 0 (off) or at least num_demos = " + std::to_string(num_demos));
+    }
 
     static rollout_options from_json(const json& j) {
         rollout_options o;
         config_reader r(j, "demos");
         o.num_demos = r.number("num_demos", o.num_demos, 1, 10000);
+        o.best_of = r.number("best_of", o.best_of, 0, 100000);
         o.seed = r.number<std::uint64_t>("seed", o.seed, 0, std::numeric_limits<std::uint64_t>::max());
         o.threads = r.number("threads", o.threads, 1, 256);
         o.action_mode = r.string("actions", o.action_mode, {"mean", "sample"});
         r.finish();
+        o.check();
         return o;
     }
 };
@@ -124,14 +141,16 @@ demo_set rollout_demos(vec_env<World>& env, const policy_fn& policy, const rollo
     return d;
 }
 
-/// Rolls out `o.num_demos` episodes of `World` (config `cfg`) under `policy`.
+/// Rolls out `o.num_demos` episodes of `World` (config `cfg`) under `policy` (with `o.best_of`,
+/// that many, keeping the `o.num_demos` most successful; `on_state` sees every episode).
 template <class World>
 demo_set rollout_demos(const typename World::config& cfg, const policy_fn& policy, const rollout_options& o,
                        const std::type_identity_t<state_observer<World>>& on_state = {}) {
-    if (o.num_demos < 1)
-        throw config_error("elemental.config.range", "demos.num_demos = " + std::to_string(o.num_demos) + " must be >= 1");
-    vec_env<World> env(cfg, {.num_envs = o.num_demos, .threads = o.threads, .seed = o.seed});
-    return rollout_demos(env, policy, o, on_state);
+    o.check();
+    vec_env<World> env(cfg, {.num_envs = o.episodes(), .threads = o.threads, .seed = o.seed});
+    demo_set d = rollout_demos(env, policy, o, on_state);
+    if (o.best_of > 0) d.keep_only(d.most_successful(o.num_demos));
+    return d;
 }
 
 /// A policy that acts uniformly at random in [-1, 1] (the random visual demo's policy).

@@ -22,6 +22,7 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <numeric>
 #include <optional>
 #include <string>
 #include <vector>
@@ -273,23 +274,32 @@ struct picture_choice {
 template <class World>
 demos_with_picture record_demos(const typename World::config& cfg, const policy_fn& policy,
                                 const rollout_options& ro, const visual_options& vo, picture_choice choice = {}) {
-    if (ro.num_demos < 1)
-        throw config_error("elemental.config.range", "demos.num_demos = " + std::to_string(ro.num_demos) + " must be >= 1");
+    ro.check();
     if (choice.kind == picture_choice::index && (choice.which < 0 || choice.which >= ro.num_demos))
         throw config_error("elemental.config.range", "pictured trajectory " + std::to_string(choice.which) + " of " +
                                                          std::to_string(ro.num_demos));
-    vec_env<World> env(cfg, {.num_envs = ro.num_demos, .threads = ro.threads, .seed = ro.seed});
-    // Snapshots of the trajectory to draw, or of every one when the choice waits for the outcomes.
-    const bool all = choice.kind != picture_choice::index;
-    std::vector<std::vector<render::scene_snapshot>> frames(static_cast<std::size_t>(all ? ro.num_demos : 1));
+    const int episodes = ro.episodes();
+    vec_env<World> env(cfg, {.num_envs = episodes, .threads = ro.threads, .seed = ro.seed});
+    // Snapshots of the trajectory to draw, or of every one when the choice or the selection waits
+    // for the outcomes.
+    const bool all = choice.kind != picture_choice::index || ro.best_of > 0;
+    std::vector<std::vector<render::scene_snapshot>> frames(static_cast<std::size_t>(all ? episodes : 1));
     demos_with_picture out;
     out.demos = rollout_demos(env, policy, ro, [&](const vec_env<World>& e, int i, int) {
         if (all) frames[static_cast<std::size_t>(i)].push_back(render::snapshot_of(e.world(i)));
         else if (i == choice.which) frames[0].push_back(render::snapshot_of(e.world(i)));
     });
-    out.pictured = choice.pick(out.demos);
-    const World& w = env.world(out.pictured);
-    out.picture = compose_picture(frames[all ? static_cast<std::size_t>(out.pictured) : 0], vo.kind.value_or(env.spec().visual),
+    // The kept episodes' indices among those rolled out (every one without a selection).
+    std::vector<int> kept(static_cast<std::size_t>(episodes));
+    std::iota(kept.begin(), kept.end(), 0);
+    if (ro.best_of > 0) {
+        kept = out.demos.most_successful(ro.num_demos);
+        out.demos.keep_only(kept);
+    }
+    out.pictured = choice.pick(out.demos); // an index into the kept set
+    const int rolled = kept[static_cast<std::size_t>(out.pictured)];
+    const World& w = env.world(rolled);
+    out.picture = compose_picture(frames[all ? static_cast<std::size_t>(rolled) : 0], vo.kind.value_or(env.spec().visual),
                                   vo.camera.value_or(render::camera_hint_of(w)), keyframes_of(w, vo.keyframes), vo);
     return out;
 }
