@@ -69,8 +69,10 @@ def main():
     policy = head.get("policy", {})
     if not isinstance(policy, dict):
         policy = {"source": policy}
+    sel = head.get("selection")
+    kept = f", the most successful of {sel.get('rolled_out', '?')} episodes" if isinstance(sel, dict) else ""
     print(f"{head.get('task', '?')}: {len(lengths)} demonstrations of {policy.get('source', '?')} "
-          f"(seed {head.get('seed', '?')}, {policy.get('actions', '?')} actions)")
+          f"(seed {head.get('seed', '?')}, {policy.get('actions', '?')} actions{kept})")
     off = 0
     for t, L in enumerate(lengths):
         ret = sum(rewards[off:off + L])

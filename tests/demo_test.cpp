@@ -563,6 +563,10 @@ TEST_CASE("`elemental demos --best-of`: the command keeps the most successful, s
     for (int k = 0; k < 2; ++k)
         CHECK(kept.trajectories[static_cast<std::size_t>(k)].obs == full.trajectories[static_cast<std::size_t>(want[static_cast<std::size_t>(k)])].obs);
     CHECK(slurp(d / "log.txt").find("the 2 most successful of 8 episodes (--best-of)") != std::string::npos);
+    const std::string sum = "python3 " + std::string(ELEMENTAL_SOURCE_DIR) + "/scripts/demo_summary.py " + d.string() + " > " +
+                            (d / "summary.txt").string() + " 2>&1";
+    REQUIRE(std::system(sum.c_str()) == 0);
+    CHECK(slurp(d / "summary.txt").find("(seed 3, mean actions, the most successful of 8 episodes)") != std::string::npos);
     const std::string bad = base + d.string() + " --num 3 --best-of 2 2> " + (d / "err.txt").string();
     CHECK(std::system(bad.c_str()) != 0);
     CHECK(slurp(d / "err.txt") == "elemental: [elemental.config.range] --best-of 2 must be 0 (off) or at least --num 3\n");
