@@ -81,7 +81,7 @@ struct demo_set {
     std::string policy;             ///< where the actions came from (expert file, "pd", "random")
     std::string action_mode = "mean"; ///< "mean" (deterministic) or "sample"
     std::uint64_t seed = 0;
-    /// Episodes rolled out when only the most successful were kept (`keep_most_successful`; an
+    /// Episodes rolled out when only the most successful were kept (`most_successful`, `keep_only`; an
     /// option of ours, `elemental demos --best-of`); 0: every rolled-out episode is here.
     int rolled_out = 0;
     std::vector<demo_trajectory> trajectories;
