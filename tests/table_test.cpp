@@ -300,4 +300,57 @@ TEST_CASE("elemental table --demo-picture-of: every cell's run and summary recor
           "elemental: [elemental.config.choice] --demo-picture-of = \"tallest\" is not one of: best, first, longest\n");
     fs::remove_all(root);
 }
+
+TEST_CASE("elemental table --demo-best-of: every cell learns from the selected episodes, its run and summary record it, the tables and the job manifest state it") {
+    const std::string cli = ELEMENTAL_CLI_PATH;
+    REQUIRE_FALSE(cli.empty());
+    const fs::path root = temp_dir("best_of");
+    fs::create_directories(root);
+    const std::string budget =
+        R"('{"name": "tiny", "loop": {"iterations": 1, "samples": 1, "irl_iterations": 1, "policy_epochs": 2, "train_envs": 32, "eval_envs": 4}}')";
+    const std::string base = cli + " table --tasks cartpole --methods elemental --seeds 1 --budget " + budget + " --out " + root.string();
+    auto sh = [&](const std::string& args, const std::string& log) {
+        return std::system((base + " " + args + " > " + (root / (log + ".out")).string() + " 2> " + (root / (log + ".err")).string()).c_str());
+    };
+    {
+        const int rc = sh("--demo-best-of 7", "run");
+        CAPTURE(read_file(root / "run.err"));
+        REQUIRE(rc == 0);
+    }
+    const fs::path cell = root / "cartpole/elemental/seed42";
+    CHECK(read_json_file(cell / "config.json")["run"]["demo_best_of"] == 7);
+    const json demos = read_json_file(cell / "demos/demos.json");
+    CHECK(demos["selection"]["rolled_out"] == 7);
+    CHECK(demos["selection"]["kept"] == "most successful");
+    CHECK(demos["num_trajectories"] == 5);
+    CHECK(read_json_file(cell / "summary.json")["demo_best_of"] == 7);
+    CHECK(read_json_file(root / "grid.json")["demo_best_of"] == 7);
+    const std::string md = read_file(root / "tables.md");
+    CHECK(md.find("- Demonstrations: the most successful of 7 episodes of the expert (--demo-best-of 7, an addition of ours") !=
+          std::string::npos);
+    REQUIRE(sh("--demo-best-of 9 --plan-jobs " + (root / "jobs.json").string(), "plan") == 0);
+    CHECK(job_manifest::load(root / "jobs.json").options().demo_best_of == 9);
+    // The default is the paper's: the expert's episodes as they come, stated; nothing recorded.
+    const fs::path plain = root / "plain";
+    CHECK(std::system((cli + " table --tasks cartpole --methods random --seeds 1 --budget " + budget + " --out " + plain.string() +
+                       " > /dev/null 2>&1").c_str()) == 0);
+    CHECK(read_file(plain / "tables.md").find("- Demonstrations: the expert's episodes as rolled out (the paper's way).") != std::string::npos);
+    CHECK_FALSE(read_json_file(plain / "cartpole/random/seed42/summary.json").contains("demo_best_of"));
+    CHECK_FALSE(read_json_file(plain / "cartpole/random/seed42/demos/demos.json").contains("selection"));
+    // Fewer episodes than a run keeps: one line, exit 2, from the table and from a run.
+    CHECK(WEXITSTATUS(sh("--demo-best-of 3", "bad")) == 2);
+    CHECK(read_file(root / "bad.err") ==
+          "elemental: [elemental.config.range] --demo-best-of 3 must be 0 (off) or between the 5 demonstrations a run keeps and 100000\n");
+    const std::string run_bad = cli + " run --task cartpole --demo-best-of 4 -o " + (root / "r").string() + " > /dev/null 2> " + (root / "r.err").string();
+    CHECK(WEXITSTATUS(std::system(run_bad.c_str())) == 2);
+    CHECK(read_file(root / "r.err") ==
+          "elemental: [elemental.config.range] run.demo_best_of = 4 must be 0 (off) or at least the 5 demonstrations a run keeps\n");
+    // Nothing to select from in the user's own demonstrations.
+    const std::string own = cli + " run --task cartpole --demos " + (cell / "demos").string() + " --demo-best-of 8 -o " + (root / "o").string() +
+                            " > /dev/null 2> " + (root / "o.err").string();
+    CHECK(WEXITSTATUS(std::system(own.c_str())) == 2);
+    CHECK(read_file(root / "o.err").find("[elemental.config.choice] run.demo_best_of = 8 selects among the expert's episodes") !=
+          std::string::npos);
+    fs::remove_all(root);
+}
 #endif

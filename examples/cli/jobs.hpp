@@ -22,7 +22,7 @@ inline table_data write_grid_tables(const grid_options& g, const std::vector<gri
     write_tables(g.out, d);
     write_file_atomic(g.out / "grid.json", json{{"tasks", g.tasks}, {"rows", g.rows}, {"seeds", g.seeds}, {"budget", g.budget.spec},
                                                 {"budget_name", g.budget.name}, {"vlm", g.vlm}, {"prompt_layout", g.prompt_layout},
-                                                {"demo_picture_of", g.demo_picture_of}}
+                                                {"demo_picture_of", g.demo_picture_of}, {"demo_best_of", g.demo_best_of}}
                                                    .dump(2) + "\n");
     std::cout << tables_markdown(d) << "\ntables written to " << g.out.string() << " (tables.md, tables.html, table*.csv)\n";
     return d;

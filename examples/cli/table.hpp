@@ -32,6 +32,7 @@ struct table_cli {
     std::uint64_t first_seed = 42;
     bool plan_only = false, prompt_layout = false, collect_only = false;
     std::string demo_picture_of = "first";
+    int demo_best_of = 0;
     plan_jobs_cli jobs;
 };
 
@@ -61,6 +62,10 @@ inline void register_table(CLI::App& app) {
     cmd->add_option("--demo-picture-of", o->demo_picture_of,
                     "Addition of ours: which expert demonstration every cell's picture shows: first (default), best, longest")
         ->capture_default_str();
+    cmd->add_option("--demo-best-of", o->demo_best_of,
+                    "Addition of ours: every cell learns from the 5 most successful of this many expert episodes "
+                    "(0: off, the first 5; stated in the tables)")
+        ->capture_default_str();
     cmd->add_option("--plan-jobs", o->jobs.file, "Write the grid as a job manifest FILE (run it with elemental job FILE), run nothing");
     cmd->add_flag("--candidate-jobs", o->jobs.candidate_jobs, "With --plan-jobs: a loop cell's replies and candidates are jobs of their own");
     cmd->add_flag("--slurm", o->jobs.slurm, "With --plan-jobs: write sbatch array scripts beside FILE (FILE's stem + .slurm/)");
@@ -83,6 +88,11 @@ inline void register_table(CLI::App& app) {
         g.prompt_layout = o->prompt_layout;
         check_demo_picture_of(o->demo_picture_of, "--demo-picture-of");
         g.demo_picture_of = o->demo_picture_of;
+        g.demo_best_of = o->demo_best_of;
+        if (const int keep = rollout_options{}.num_demos; o->demo_best_of != 0 && (o->demo_best_of < keep || o->demo_best_of > 100000))
+            throw config_error("elemental.config.range", "--demo-best-of " + std::to_string(o->demo_best_of) +
+                                                             " must be 0 (off) or between the " + std::to_string(keep) +
+                                                             " demonstrations a run keeps and 100000");
         if (!o->jobs.file.empty()) return plan_jobs_command(g, o->jobs);
         if (o->jobs.candidate_jobs || o->jobs.slurm || o->jobs.submit)
             throw config_error("elemental.config.choice", "--candidate-jobs, --slurm and --submit need --plan-jobs FILE");

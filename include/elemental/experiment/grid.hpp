@@ -255,6 +255,7 @@ struct cell_result {
     bool noise_floor = false;   ///< its IRL update had the noise floor (loop.irl_noise_floor)
     bool prompt_layout = false; ///< its prompts carried the layout block (run.prompt_layout)
     std::string demo_picture_of = "first"; ///< which demonstration its picture showed (run.demo_picture_of)
+    int demo_best_of = 0; ///< its demonstrations were the most successful of this many episodes (0: all)
     std::string error; ///< why it failed
 };
 
@@ -299,6 +300,7 @@ inline cell_result read_cell(const std::filesystem::path& dir, cell_result c) {
         c.noise_floor = s.config.is_object() && s.config.value("irl_noise_floor", false);
         c.prompt_layout = s.prompt_layout;
         c.demo_picture_of = s.demo_picture_of;
+        c.demo_best_of = s.demo_best_of;
     } else if (std::filesystem::exists(dir / "failed.json")) {
         c.status = cell_result::state::failed;
         const json f = read_json_file(dir / "failed.json");
@@ -329,6 +331,9 @@ struct table_data {
     /// Which demonstration the finished cells' pictures showed: first, best, longest, or
     /// "mixed" when the cells differ (grid_options::demo_picture_of).
     std::string demo_picture_of = "first";
+    /// The finished cells' demonstrations were the most successful of this many episodes of the
+    /// expert (0: the first ones, the paper's way; -1: the cells differ).
+    int demo_best_of = 0;
 
     /// Mean success of the demonstrations the (task, variant) cells learned from (NaN if none).
     [[nodiscard]] double demo_success(const std::string& task, const std::string& variant) const {
@@ -400,6 +405,8 @@ struct grid_options {
     /// run.demo_picture_of in every cell: first (the default: trajectory 0), best or longest (an
     /// addition of ours; the paper does not say which demonstration its picture shows).
     std::string demo_picture_of = "first";
+    /// run.demo_best_of in every cell (an addition of ours; 0: off, the expert's first episodes).
+    int demo_best_of = 0;
 };
 
 /// The values grid_options::demo_picture_of takes; another throws `[elemental.config.choice]`
@@ -432,6 +439,7 @@ inline json cell_config(const grid_cell& c, const table_row& row, const grid_opt
     q.run.demo_input = row.demo_input;
     q.run.prompt_layout = o.prompt_layout;
     q.run.demo_picture_of = o.demo_picture_of;
+    q.run.demo_best_of = o.demo_best_of;
     if (c.variant != "original") q.variant = c.variant;
     q.loop["threads"] = o.threads;
     q.seed = c.seed;
@@ -483,8 +491,13 @@ inline table_data collect_grid(const grid_options& o, const std::vector<grid_cel
     for (const auto& c : d.cells) {
         d.prompt_layout = d.prompt_layout || c.prompt_layout;
         if (c.status != cell_result::state::done && c.status != cell_result::state::alias) continue;
-        if (none_read) d.demo_picture_of = c.demo_picture_of;
-        else if (d.demo_picture_of != c.demo_picture_of) d.demo_picture_of = "mixed";
+        if (none_read) {
+            d.demo_picture_of = c.demo_picture_of;
+            d.demo_best_of = c.demo_best_of;
+        } else {
+            if (d.demo_picture_of != c.demo_picture_of) d.demo_picture_of = "mixed";
+            if (d.demo_best_of != c.demo_best_of) d.demo_best_of = -1;
+        }
         none_read = false;
     }
     return d;

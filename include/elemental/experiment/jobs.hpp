@@ -7,7 +7,7 @@
 /// A manifest is one JSON file:
 ///
 ///   {"format": "elemental.jobs/1", "elemental": "0.1.0", "root": "/abs/out",
-///    "grid": {tasks, rows, seeds, budget, budget_name, vlm, threads, prompt_layout, demo_picture_of, candidate_jobs},
+///    "grid": {tasks, rows, seeds, budget, budget_name, vlm, threads, prompt_layout, demo_picture_of, demo_best_of, candidate_jobs},
 ///    "jobs": [{"index", "id", "kind", "task", "variant", "row", "seed", "iteration", "sample",
 ///              "dir", "config", "depends", "stage", "resources": {cpus, mem_mb, minutes}}, ...],
 ///    "hash": sha256 of the manifest without "hash"}
@@ -177,7 +177,7 @@ inline job_resources estimate_resources(const job_spec& j) {
 /// A manifest: where the grid lives, what it is, and its jobs in index order.
 struct job_manifest {
     std::filesystem::path root; ///< absolute: the grid's --out
-    json grid;                  ///< tasks, rows, seeds, budget, budget_name, vlm, threads, prompt_layout, demo_picture_of, candidate_jobs
+    json grid;                  ///< tasks, rows, seeds, budget, budget_name, vlm, threads, prompt_layout, demo_picture_of, demo_best_of, candidate_jobs
     std::vector<job_spec> jobs;
 
     [[nodiscard]] json body() const {
@@ -258,6 +258,7 @@ struct job_manifest {
         o.threads = grid.at("threads").get<int>();
         o.prompt_layout = grid.at("prompt_layout").get<bool>();
         o.demo_picture_of = grid.value("demo_picture_of", std::string("first")); // manifests before it: first
+        o.demo_best_of = grid.value("demo_best_of", 0);                           // and 0
         o.out = root;
         return o;
     }
@@ -280,7 +281,7 @@ inline job_manifest plan_jobs(grid_options o, bool candidate_jobs, const grid_ta
     m.root = std::filesystem::absolute(o.out).lexically_normal();
     m.grid = {{"tasks", o.tasks}, {"rows", o.rows}, {"seeds", o.seeds}, {"budget", o.budget.spec}, {"budget_name", o.budget.name},
               {"vlm", o.vlm}, {"threads", o.threads}, {"prompt_layout", o.prompt_layout}, {"demo_picture_of", o.demo_picture_of},
-              {"candidate_jobs", candidate_jobs}};
+              {"demo_best_of", o.demo_best_of}, {"candidate_jobs", candidate_jobs}};
     std::vector<job_spec> jobs;
     auto add = [&](job_spec j) {
         j.id = jobs_detail::job_id(j);

@@ -144,6 +144,12 @@ inline std::string table_preamble(const table_data& d) {
                                          : "the " + d.demo_picture_of + " demonstration (--demo-picture-of " + d.demo_picture_of +
                                                ", an addition of ours; the paper does not say which it shows)")
       << ".\n";
+    s << "- Demonstrations: "
+      << (d.demo_best_of == 0 ? std::string("the expert's episodes as rolled out (the paper's way)")
+          : d.demo_best_of < 0 ? std::string("not selected the same way in every cell (run.demo_best_of differs)")
+                               : "the most successful of " + std::to_string(d.demo_best_of) + " episodes of the expert (--demo-best-of " +
+                                     std::to_string(d.demo_best_of) + ", an addition of ours; the paper's are rolled out as they come)")
+      << ".\n";
     if (std::isfinite(d.grid_wall_seconds)) s << "- Wall time of this invocation: " << tables_detail::fmt(d.grid_wall_seconds / 60.0, 1) << " min.\n";
     return s.str();
 }

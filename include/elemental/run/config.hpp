@@ -5,6 +5,7 @@
 /// VLM, demo input, cost cap, the user's own demonstrations) and the loop overrides. The
 /// resolved config is what config.json in the run directory holds; a run directory with
 /// recorded work is continued only by the same configuration (`open_run`).
+#include <elemental/demo/rollout.hpp>
 #include <elemental/loop/elemental_loop.hpp>
 #include <elemental/loop/prompts.hpp>
 #include <elemental/util/config.hpp>
@@ -37,6 +38,11 @@ struct run_settings {
     /// first (trajectory 0, the default), best or longest (demo::picture_choice). An addition of
     /// ours: the paper does not say which demonstration its picture shows.
     std::string demo_picture_of = "first";
+    /// An addition of ours (0: off, the paper's way, the expert's first demonstrations): roll
+    /// out this many episodes of the expert and learn from its most successful ones (as many as
+    /// the paper's five; `rollout_options::best_of`), for an expert that succeeds in only some
+    /// episodes. Not for the user's own demonstrations (`demos`).
+    int demo_best_of = 0;
     /// Adds the observation layout block (named index ranges, failure limits) to the model's
     /// prompts: an addition of ours, off by default (the paper's prompt has the observation code,
     /// the task text and the demonstration).
@@ -59,19 +65,42 @@ struct run_settings {
                             "Addition of ours: which expert demonstration the picture shows: first (default), best "
                             "(highest success) or longest",
                             "demo-picture-of"),
+            number_field<C>("demo_best_of", &C::demo_best_of, 0, 100000,
+                            "Addition of ours: roll out this many episodes of the expert and learn from its 5 most "
+                            "successful (0: off, the first 5)",
+                            "demo-best-of"),
             bool_field<C>("prompt_layout", &C::prompt_layout,
                           "Addition of ours: also give the model the observation layout block (named index ranges)",
                           "prompt-layout"),
         };
         return f;
     }
-    static run_settings from_json(const json& j) { return fields().read(j, "run"); }
+    static run_settings from_json(const json& j) {
+        run_settings r = fields().read(j, "run");
+        r.check();
+        return r;
+    }
+    /// The settings that only make sense together: `demo_best_of` selects among the expert's
+    /// episodes, at least as many as it keeps; it has nothing to select from in the user's own.
+    void check() const {
+        if (demo_best_of == 0) return;
+        rollout_options ro;
+        if (demo_best_of < ro.num_demos)
+            throw config_error("elemental.config.range", "run.demo_best_of = " + std::to_string(demo_best_of) +
+                                                             " must be 0 (off) or at least the " + std::to_string(ro.num_demos) +
+                                                             " demonstrations a run keeps");
+        if (!demos.empty())
+            throw config_error("elemental.config.choice", "run.demo_best_of = " + std::to_string(demo_best_of) +
+                                                              " selects among the expert's episodes; it cannot be used with run.demos = " +
+                                                              demos);
+    }
     [[nodiscard]] json to_json() const {
         json j = fields().write(*this);
         // Absent unless used, so that a run on the expert's demonstrations keeps its config.
         if (demos.empty()) j.erase("demos");
         if (demo_picture.empty()) j.erase("demo_picture");
         if (demo_picture_of == "first") j.erase("demo_picture_of");
+        if (demo_best_of == 0) j.erase("demo_best_of");
         return j;
     }
     [[nodiscard]] elemental::demo_input input() const {

@@ -216,6 +216,7 @@ public:
         if (run_.prompt_layout && !spec_.layout_withheld.empty())
             s.prompt_layout_note = "--prompt-layout asked for, the layout block withheld: " + spec_.layout_withheld;
         s.demo_picture_of = run_.demo_picture_of;
+        s.demo_best_of = demos_.rolled_out;
         s.demo_success = demos_.stats().mean_success;
         s.demo_episode_length = demos_.stats().mean_length;
         return s;
@@ -247,6 +248,8 @@ private:
             rollout_options ro;
             ro.seed = seed;
             ro.policy_name = expert.string();
+            ro.best_of = run_.demo_best_of;
+            ro.check();
             if constexpr (RenderableWorld<W>) {
                 auto rec = demo::record_demos<W>(tcfg_, policy_from(std::move(p), "mean", ro.seed), ro, demo::visual_options{},
                                                  demo::picture_choice::parse(run_.demo_picture_of, "run.demo_picture_of"));

@@ -73,6 +73,10 @@ struct run_summary {
     /// Which demonstration the picture and the text demonstration show (run.demo_picture_of:
     /// first, best or longest; an addition of ours beyond first).
     std::string demo_picture_of = "first";
+    /// The demonstrations are the most successful of this many episodes of their policy
+    /// (run.demo_best_of, or a dataset made with `elemental demos --best-of`; an addition of
+    /// ours); 0: every rolled-out episode, the paper's way.
+    int demo_best_of = 0;
     double demo_success = std::numeric_limits<double>::quiet_NaN();
     double demo_episode_length = 0;
     vlm_summary vlm;
@@ -116,6 +120,7 @@ struct run_summary {
         if (selection) j["selection"] = *selection;
         if (!prompt_layout_note.empty()) j["prompt_layout_note"] = prompt_layout_note;
         if (demo_picture_of != "first") j["demo_picture_of"] = demo_picture_of;
+        if (demo_best_of != 0) j["demo_best_of"] = demo_best_of;
         if (iterations) {
             json a = json::array();
             for (const auto& it : *iterations) a.push_back(it.to_json());
@@ -138,6 +143,7 @@ struct run_summary {
         s.prompt_layout = j.value("prompt_layout", false);
         s.prompt_layout_note = j.value("prompt_layout_note", std::string());
         s.demo_picture_of = j.value("demo_picture_of", std::string("first"));
+        s.demo_best_of = j.value("demo_best_of", 0);
         s.demo_success = num_from(j.value("demo_success", json()));
         s.demo_episode_length = num_from(j.value("demo_episode_length", json()));
         s.vlm = vlm_summary::from_json(j.value("vlm", json::object()));
