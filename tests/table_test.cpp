@@ -154,6 +154,17 @@ TEST_CASE("a cell is read from its run directory, unfinished and failed cells sa
     fs::remove_all(root);
 }
 
+TEST_CASE("a task's column reads as the paper spells it") {
+    using elemental::tables_detail::pretty_task;
+    CHECK(pretty_task("cartpole") == "Cartpole");
+    CHECK(pretty_task("shadow_hand") == "ShadowHand");
+    CHECK(pretty_task("allegro_hand") == "AllegroHand");
+    CHECK(pretty_task("franka_cabinet") == "FrankaCabinet");
+    CHECK(pretty_task("ballbalance") == "BallBalance");
+    CHECK(pretty_task("quadcopter") == "Quadcopter");
+    CHECK(pretty_task("my_own_task") == "MyOwnTask"); // a user's task
+}
+
 TEST_CASE("Table 1 and 2: best over seeds with mean +- sd, offline labels, aliases, failed and missing cells") {
     const table_data d = sample_data(false);
     const std::string md = tables_markdown(d);

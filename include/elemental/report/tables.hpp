@@ -30,12 +30,21 @@ inline std::string fmt(double v, int digits) {
     return b;
 }
 
+/// A task's column name: the paper's spelling for its nine (BallBalance, ShadowHand, ...), else
+/// each word of the snake_case name capitalised (my_task: MyTask).
 inline std::string pretty_task(const std::string& t) {
-    if (t == "cartpole") return "Cartpole";
-    if (t == "ant") return "Ant";
-    std::string s = t;
-    if (!s.empty()) s[0] = static_cast<char>(std::toupper(static_cast<unsigned char>(s[0])));
-    return s;
+    if (t == "ballbalance") return "BallBalance";
+    std::string s;
+    bool up = true;
+    for (const char c : t) {
+        if (c == '_') {
+            up = true;
+            continue;
+        }
+        s += up ? static_cast<char>(std::toupper(static_cast<unsigned char>(c))) : c;
+        up = false;
+    }
+    return s.empty() ? t : s;
 }
 
 inline std::string pretty_variant(const std::string& v) {
