@@ -335,9 +335,12 @@ TEST_CASE("elemental table --demo-best-of: every cell learns from the selected e
     CHECK(demos["selection"]["kept"] == "most successful");
     CHECK(demos["num_trajectories"] == 5);
     CHECK(read_json_file(cell / "summary.json")["demo_best_of"] == 7);
+    CHECK(read_file(cell / "summary.md").find("- demonstrations: the most successful of 7 episodes") != std::string::npos);
     CHECK(read_json_file(root / "grid.json")["demo_best_of"] == 7);
     const std::string md = read_file(root / "tables.md");
     CHECK(md.find("- Demonstrations: the most successful of 7 episodes of the expert (--demo-best-of 7, an addition of ours") !=
+          std::string::npos);
+    CHECK(md.find("learns from (the most successful of 7 episodes of the task's shipped expert, --demo-best-of; mean over seeds)") !=
           std::string::npos);
     REQUIRE(sh("--demo-best-of 9 --plan-jobs " + (root / "jobs.json").string(), "plan") == 0);
     CHECK(job_manifest::load(root / "jobs.json").options().demo_best_of == 9);

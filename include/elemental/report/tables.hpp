@@ -216,9 +216,12 @@ inline tables_detail::text_table table1_eval(const table_data& d) {
     std::vector<std::string> demo = {"Demonstrations (expert)"};
     for (const auto& task : d.tasks) demo.push_back(tables_detail::fmt(d.demo_success(task, "original"), success_digits(task)));
     t.rows.push_back(std::move(demo));
+    const std::string from = d.demo_best_of > 0 ? "the most successful of " + std::to_string(d.demo_best_of) +
+                                                      " episodes of the task's shipped expert, --demo-best-of"
+                           : d.demo_best_of < 0 ? std::string("the task's shipped expert, selected differently in different cells")
+                                                : std::string("rolled out from the task's shipped expert");
     t.notes.insert(t.notes.begin(), "Deterministic actions, one episode per evaluation world. Demonstrations: the success of "
-                                    "the demonstrations every method learns from (rolled out from the task's shipped "
-                                    "expert; mean over seeds).");
+                                    "the demonstrations every method learns from (" + from + "; mean over seeds).");
     return t;
 }
 

@@ -202,6 +202,8 @@ inline std::string summary_markdown(const run_summary& s, const std::string& not
     md << "- seed: " << s.seed << "\n";
     if (s.prompt_layout) md << "- prompt: with the observation layout block (--prompt-layout)\n";
     if (!s.prompt_layout_note.empty()) md << "- prompt: " << s.prompt_layout_note << "\n";
+    if (s.demo_best_of > 0)
+        md << "- demonstrations: the most successful of " << s.demo_best_of << " episodes (an addition of ours; the paper's are rolled out as they come)\n";
     // A person's notes (an input beyond the paper's, opt-in): which reflection each one shaped.
     if (s.iterations)
         for (const auto& it : *s.iterations)
