@@ -87,6 +87,12 @@ TEST_CASE("budgets: presets, inline JSON, files, per-task overrides, bad keys") 
     // The paper's network for every task, Ant included.
     CHECK(table_budget::parse("paper").sections_for("ant")["ppo"]["hidden"] == json::array({32, 32}));
     CHECK(table_budget::parse("paper").sections_for("ant")["ppo"]["activation"] == "relu");
+    // The paper's hyperparameter table: one code sample per iteration for ShadowHand, 3 for the others.
+    for (const char* b : {"small", "paper"}) {
+        CHECK(table_budget::parse(b).sections_for("shadow_hand")["loop"]["samples"] == 1);
+        CHECK(table_budget::parse(b).sections_for("allegro_hand")["loop"]["samples"] == 3);
+    }
+    CHECK(read_json_file(data_root() / "tasks/shadow_hand/config.json")["loop"]["samples"] == 1);
     const auto inl = table_budget::parse(R"({"name": "tiny", "loop": {"policy_epochs": 2}})");
     CHECK(inl.name == "tiny");
     CHECK(inl.describe({"cartpole"}).find("policy_epochs 2") != std::string::npos);

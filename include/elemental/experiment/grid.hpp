@@ -111,7 +111,8 @@ struct table_budget {
     /// [32, 32] ReLU, 2.25 with the task config's [128, 64, 32] ELU; README, "Ant").
     /// FrankaCabinet: the default candidate (0.33M steps) but 2 iterations x 2 samples, since a
     /// step with its 16 props' contacts costs ~700x Cartpole's (908 against 665k control steps
-    /// per CPU second; README, "FrankaCabinet" and "Performance").
+    /// per CPU second; README, "FrankaCabinet" and "Performance"). ShadowHand: one code sample per
+    /// iteration, as the paper's hyperparameter table has it for that task (3 for the others).
     static json small_spec() {
         return json::parse(R"({
           "loop": {"iterations": 3, "samples": 3, "irl_iterations": 5, "policy_epochs": 16,
@@ -121,17 +122,18 @@ struct table_budget {
           "tasks": {
             "ant": {"loop": {"iterations": 2, "samples": 2, "irl_iterations": 3, "policy_epochs": 200,
                              "train_envs": 128, "eval_envs": 16}},
-            "franka_cabinet": {"loop": {"iterations": 2, "samples": 2, "eval_envs": 16}}
+            "franka_cabinet": {"loop": {"iterations": 2, "samples": 2, "eval_envs": 16}},
+            "shadow_hand": {"loop": {"samples": 1}}
           }
         })");
     }
-    /// The paper's hyperparameter table: 3 iterations, 3 samples, m = 5, k = 500, and its policy
-    /// network for every task: fully connected [32, 32] with ReLU.
+    /// The paper's hyperparameter table: 3 iterations, 3 samples (1 for ShadowHand), m = 5, k = 500,
+    /// and its policy network for every task: fully connected [32, 32] with ReLU.
     static json paper_spec() {
         return json::parse(R"({
           "loop": {"iterations": 3, "samples": 3, "irl_iterations": 5, "policy_epochs": 500},
           "ppo": {"hidden": [32, 32], "activation": "relu"},
-          "tasks": {"ant": {"loop": {"train_envs": 128, "eval_envs": 32}}}
+          "tasks": {"ant": {"loop": {"train_envs": 128, "eval_envs": 32}}, "shadow_hand": {"loop": {"samples": 1}}}
         })");
     }
 
