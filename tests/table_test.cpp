@@ -24,6 +24,23 @@ fs::path temp_dir(const std::string& name) {
     return p;
 }
 
+/// A one-cell Cartpole grid (ELEMENTAL at a tiny budget) under its own scratch root: `sh`
+/// runs `elemental table` on it with extra arguments, its output in root/LOG.out and .err.
+struct tiny_cartpole_grid {
+    std::string cli = ELEMENTAL_CLI_PATH;
+    fs::path root;
+    std::string budget =
+        R"('{"name": "tiny", "loop": {"iterations": 1, "samples": 1, "irl_iterations": 1, "policy_epochs": 2, "train_envs": 32, "eval_envs": 4}}')";
+    explicit tiny_cartpole_grid(const std::string& name) : root(temp_dir(name)) {
+        REQUIRE_FALSE(cli.empty());
+        fs::create_directories(root);
+    }
+    int sh(const std::string& args, const std::string& log) const {
+        const std::string base = cli + " table --tasks cartpole --methods elemental --seeds 1 --budget " + budget + " --out " + root.string();
+        return std::system((base + " " + args + " > " + (root / (log + ".out")).string() + " 2> " + (root / (log + ".err")).string()).c_str());
+    }
+};
+
 cell_result done(const std::string& task, const std::string& row, std::uint64_t seed, double success, double corr = NAN,
                  const std::string& variant = "original") {
     cell_result c;
@@ -280,16 +297,10 @@ TEST_CASE("elemental table: a tiny grid writes every table, and a second run ski
 }
 
 TEST_CASE("elemental table --demo-picture-of: every cell's run and summary record it, the tables and the job manifest state it") {
-    const std::string cli = ELEMENTAL_CLI_PATH;
-    REQUIRE_FALSE(cli.empty());
-    const fs::path root = temp_dir("picture_of");
-    fs::create_directories(root);
-    const std::string budget =
-        R"('{"name": "tiny", "loop": {"iterations": 1, "samples": 1, "irl_iterations": 1, "policy_epochs": 2, "train_envs": 32, "eval_envs": 4}}')";
-    const std::string base = cli + " table --tasks cartpole --methods elemental --seeds 1 --budget " + budget + " --out " + root.string();
-    auto sh = [&](const std::string& args, const std::string& log) {
-        return std::system((base + " " + args + " > " + (root / (log + ".out")).string() + " 2> " + (root / (log + ".err")).string()).c_str());
-    };
+    const tiny_cartpole_grid g("picture_of");
+    const std::string &cli = g.cli, &budget = g.budget;
+    const fs::path& root = g.root;
+    auto sh = [&](const std::string& args, const std::string& log) { return g.sh(args, log); };
     {
         const int rc = sh("--demo-picture-of longest", "run");
         CAPTURE(read_file(root / "run.err"));
@@ -319,16 +330,10 @@ TEST_CASE("elemental table --demo-picture-of: every cell's run and summary recor
 }
 
 TEST_CASE("elemental table --demo-best-of: every cell learns from the selected episodes, its run and summary record it, the tables and the job manifest state it") {
-    const std::string cli = ELEMENTAL_CLI_PATH;
-    REQUIRE_FALSE(cli.empty());
-    const fs::path root = temp_dir("best_of");
-    fs::create_directories(root);
-    const std::string budget =
-        R"('{"name": "tiny", "loop": {"iterations": 1, "samples": 1, "irl_iterations": 1, "policy_epochs": 2, "train_envs": 32, "eval_envs": 4}}')";
-    const std::string base = cli + " table --tasks cartpole --methods elemental --seeds 1 --budget " + budget + " --out " + root.string();
-    auto sh = [&](const std::string& args, const std::string& log) {
-        return std::system((base + " " + args + " > " + (root / (log + ".out")).string() + " 2> " + (root / (log + ".err")).string()).c_str());
-    };
+    const tiny_cartpole_grid g("best_of");
+    const std::string &cli = g.cli, &budget = g.budget;
+    const fs::path& root = g.root;
+    auto sh = [&](const std::string& args, const std::string& log) { return g.sh(args, log); };
     {
         const int rc = sh("--demo-best-of 7", "run");
         CAPTURE(read_file(root / "run.err"));
