@@ -300,6 +300,37 @@ TEST_CASE("lean joint-limit rows: the same steps to the bit as Bullet's own row 
     CHECK(config_of(json::object()).lean_limit_rows);
 }
 
+TEST_CASE("lean collision: the same steps to the bit as stepSimulation's full collision detection") {
+    auto roll = [](bool lean) {
+        tasks::ant_config cfg;
+        cfg.lean_collision = lean;
+        vec_env<ant> env(cfg, {.num_envs = 8, .threads = 1, .seed = 13});
+        env.reset();
+        rng g(14);
+        Eigen::MatrixXf a(8, 8);
+        std::vector<Eigen::MatrixXf> obs;
+        int dones = 0;
+        for (int t = 0; t < 400; ++t) {
+            // Bang-bang actions: feet strike and leave the ground, torsos fall and episodes restart.
+            for (int i = 0; i < a.size(); ++i) a.data()[i] = uniform(g, -1.0f, 1.0f) < 0 ? -1.0f : 1.0f;
+            const auto& s = env.step(a);
+            obs.push_back(s.obs);
+            for (int i = 0; i < 8; ++i) dones += s.done[i] ? 1 : 0;
+        }
+        return std::pair{obs, dones};
+    };
+    const auto [lean, lean_dones] = roll(true);
+    const auto [full, full_dones] = roll(false);
+    REQUIRE(lean.size() == full.size());
+    int differing = 0;
+    for (std::size_t t = 0; t < lean.size(); ++t) differing += lean[t] == full[t] ? 0 : 1;
+    CHECK(differing == 0);
+    CHECK(lean_dones == full_dones);
+    CHECK(lean_dones > 0); // resets were part of the comparison
+    CHECK(config_of({{"lean_collision", false}}).lean_collision == false);
+    CHECK(config_of(json::object()).lean_collision);
+}
+
 TEST_CASE("reversed_obs: the reverse permutation of the normal observation on the same state") {
     const auto normal_cfg = config_of(json::object());
     const auto rev_cfg = config_of({{"variant", "reversed_obs"}});

@@ -115,6 +115,10 @@ struct ant_config {
     /// Joint-limit rows set up with one articulated-body pass instead of Bullet's two (the same
     /// numbers; sim/bullet_world.hpp's speculative_joint_limit). false: Bullet's fillMultiBodyConstraint.
     bool lean_limit_rows = true;
+    /// Collision detection without Bullet's broadphase after the first step (every Ant collider
+    /// meets only the ground plane; sim/bullet_world.hpp's lean_collision_world): the same
+    /// numbers. false: every step runs the bounding-box update and the overlap search.
+    bool lean_collision = true;
     double max_joint_speed = 100.0; ///< rad/s; faster (or 0.3 rad past a limit) is a physics blow-up
     bullet_settings physics{};
 
@@ -153,6 +157,7 @@ struct ant_config {
         c.max_joint_speed = r.number("max_joint_speed", c.max_joint_speed, 1.0, 1e4);
         c.friction = r.number("friction", c.friction, 0.0, 10.0);
         c.lean_limit_rows = r.boolean("lean_limit_rows", c.lean_limit_rows);
+        c.lean_collision = r.boolean("lean_collision", c.lean_collision);
         c.physics.gravity_z = r.number("gravity_z", c.physics.gravity_z, -100.0, 100.0);
         c.physics.solver_iterations = r.number("solver_iterations", c.physics.solver_iterations, 1, 1000);
         c.physics.residual_threshold = r.number("solver_residual_threshold", c.physics.residual_threshold, 0.0, 1.0);
@@ -492,6 +497,7 @@ private:
 
         auto& info = world_.dynamics().getSolverInfo();
         info.m_solverMode |= SOLVER_USE_2_FRICTION_DIRECTIONS;
+        world_.set_lean_collision(cfg_.lean_collision);
         sync_transforms();
     }
 

@@ -18,6 +18,8 @@
 
 #include <cmath>
 #include <memory>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #if defined(ELEMENTAL_BULLET_SINGLE)
@@ -41,6 +43,78 @@ struct bullet_settings {
     int pool_size = 64; ///< persistent-manifold and collision-algorithm pool entries
 };
 
+/// Bullet's multibody world with one shortcut, off unless a task turns it on
+/// (`bullet_world::set_lean_collision`). When every pair of colliders that the broadphase's
+/// filter lets meet includes a static plane, the broadphase can neither add nor drop a pair (a
+/// btStaticPlaneShape's bounding box is all of space, and Bullet drops a pair only when the
+/// boxes part), so after one full collision detection the pairs, their narrowphase algorithms
+/// and their manifolds are fixed. The lean step then runs the narrowphase on those pairs, in the
+/// pair cache's order, as `stepSimulation` does, and skips what only the broadphase and
+/// continuous collision detection read: the colliders' bounding boxes, the overlap search and
+/// the multibodies' predicted ("interpolation") transforms. So the step computes the same
+/// numbers to the bit (tests/ant_test.cpp, tests/humanoid_test.cpp) for less work: on Ant the
+/// bounding boxes and the search were ~12% of the step and the predicted transforms ~4%.
+/// A collider added later (the count changes) makes the next step a full one, and the pairs are
+/// checked again.
+class lean_collision_world final : public btMultiBodyDynamicsWorld {
+public:
+    using btMultiBodyDynamicsWorld::btMultiBodyDynamicsWorld;
+
+    /// Turns the shortcut on or off; on, throws std::logic_error naming the first pair of
+    /// colliders that could meet without a plane between them.
+    void set_lean(bool on) {
+        if (on) check_plane_pairs();
+        lean_ = on;
+        primed_objects_ = -1;
+    }
+    [[nodiscard]] bool lean() const noexcept { return lean_; }
+
+    void predictUnconstraintMotion(btScalar dt) override {
+        if (primed()) btDiscreteDynamicsWorld::predictUnconstraintMotion(dt); // rigid bodies only
+        else btMultiBodyDynamicsWorld::predictUnconstraintMotion(dt);
+    }
+
+    void performDiscreteCollisionDetection() override {
+        if (primed()) {
+            getDispatcher()->dispatchAllCollisionPairs(getPairCache(), getDispatchInfo(), getDispatcher());
+            return;
+        }
+        if (lean_ && getNumCollisionObjects() != checked_objects_) check_plane_pairs();
+        btMultiBodyDynamicsWorld::performDiscreteCollisionDetection();
+        if (lean_) primed_objects_ = getNumCollisionObjects();
+    }
+
+private:
+    [[nodiscard]] bool primed() const { return lean_ && primed_objects_ == getNumCollisionObjects(); }
+
+    static bool is_plane(const btCollisionObject* o) {
+        return o->getCollisionShape() && o->getCollisionShape()->getShapeType() == STATIC_PLANE_PROXYTYPE;
+    }
+
+    void check_plane_pairs() {
+        btCollisionObjectArray& objs = getCollisionObjectArray();
+        btOverlappingPairCache* pairs = getPairCache();
+        for (int i = 0; i < objs.size(); ++i)
+            for (int j = i + 1; j < objs.size(); ++j) {
+                btCollisionObject* a = objs[i];
+                btCollisionObject* b = objs[j];
+                if (!a->getBroadphaseHandle() || !b->getBroadphaseHandle()) continue;
+                if (a->isStaticOrKinematicObject() && b->isStaticOrKinematicObject()) continue;
+                if (!pairs->needsBroadphaseCollision(a->getBroadphaseHandle(), b->getBroadphaseHandle())) continue;
+                if (is_plane(a) || is_plane(b)) continue;
+                throw std::logic_error("lean collision: colliders " + std::to_string(i) + " and " + std::to_string(j) +
+                                       " (shape types " + std::to_string(a->getCollisionShape()->getShapeType()) + ", " +
+                                       std::to_string(b->getCollisionShape()->getShapeType()) +
+                                       ") can meet without a ground plane; the broadphase must run");
+            }
+        checked_objects_ = objs.size();
+    }
+
+    bool lean_ = false;
+    int primed_objects_ = -1;  ///< colliders at the last full collision detection (-1: none since set_lean)
+    int checked_objects_ = -1; ///< colliders at the last check_plane_pairs
+};
+
 /// Owns the Bullet objects of one world, in the order they must be destroyed.
 class bullet_world {
 public:
@@ -52,7 +126,7 @@ public:
         dispatcher_ = std::make_unique<btCollisionDispatcher>(collision_config_.get());
         broadphase_ = std::make_unique<btDbvtBroadphase>();
         solver_ = std::make_unique<btMultiBodyConstraintSolver>();
-        world_ = std::make_unique<btMultiBodyDynamicsWorld>(dispatcher_.get(), broadphase_.get(), solver_.get(),
+        world_ = std::make_unique<lean_collision_world>(dispatcher_.get(), broadphase_.get(), solver_.get(),
                                                              collision_config_.get());
         world_->setGravity(btVector3(0, 0, s.gravity_z));
         world_->getSolverInfo().m_numIterations = s.solver_iterations;
@@ -112,6 +186,12 @@ public:
         return raw;
     }
 
+    /// `stepSimulation` without the broadphase after its first step, where every pair of colliders
+    /// that can meet includes a ground plane (`lean_collision_world`): the same numbers, less
+    /// work. Throws std::logic_error when some pair can meet without a plane.
+    void set_lean_collision(bool on) { world_->set_lean(on); }
+    [[nodiscard]] bool lean_collision() const noexcept { return world_->lean(); }
+
     /// One physics step of dt seconds (no Bullet sub-stepping: the task substeps itself).
     void step(double dt) { world_->stepSimulation(dt, 0, dt); }
 
@@ -147,7 +227,7 @@ private:
     std::unique_ptr<btCollisionDispatcher> dispatcher_;
     std::unique_ptr<btBroadphaseInterface> broadphase_;
     std::unique_ptr<btMultiBodyConstraintSolver> solver_;
-    std::unique_ptr<btMultiBodyDynamicsWorld> world_;
+    std::unique_ptr<lean_collision_world> world_;
     std::vector<std::unique_ptr<btCollisionShape>> shapes_;
     std::vector<std::unique_ptr<btMultiBody>> bodies_;
     std::vector<std::unique_ptr<btMultiBodyLinkCollider>> colliders_;
