@@ -27,6 +27,15 @@ namespace {
 void ant_steps(benchmark::State& state) { vec_env_steps<tasks::ant>(state); }
 BENCHMARK(ant_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 
+/// `ant_full_collision_steps`: ant_steps with `task.lean_collision` false, so every physics step
+/// runs Bullet's bounding-box update and overlap search (the same numbers; #20's before/after).
+void ant_full_collision_steps(benchmark::State& state) {
+    tasks::ant_config cfg;
+    cfg.lean_collision = false;
+    vec_env_steps<tasks::ant>(state, cfg);
+}
+BENCHMARK(ant_full_collision_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
+
 /// The solver study (#20): `ant_solver/worlds:64/threads:1/iterations:N/residual:K`, Bullet's
 /// Gauss-Seidel iterations per physics step (the task's default 10) and its residual threshold
 /// (K = 0: off, Bullet's default; else 10^-K), the rest as ant_steps. Their effect on the expert

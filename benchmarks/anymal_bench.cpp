@@ -30,6 +30,15 @@ constexpr int act_dim = 12;
 void anymal_steps(benchmark::State& state) { vec_env_steps<tasks::anymal>(state); }
 BENCHMARK(anymal_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 
+/// `anymal_full_collision_steps`: anymal_steps with `task.lean_collision` false (Bullet's
+/// bounding-box update and overlap search every physics step; the same numbers).
+void anymal_full_collision_steps(benchmark::State& state) {
+    tasks::anymal_config cfg;
+    cfg.lean_collision = false;
+    vec_env_steps<tasks::anymal>(state, cfg);
+}
+BENCHMARK(anymal_full_collision_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
+
 #ifdef ELEMENTAL_HAVE_MUJOCO
 /// The peer: PD targets 0.5 a + the default angles, two 0.01 s steps per control step, a reset on
 /// a base or thigh contact or after 2500 steps, the task's start ranges.

@@ -8,6 +8,8 @@
 
 #include <array>
 #include <cmath>
+#include <utility>
+#include <vector>
 
 using namespace elemental;
 using tasks::ant;

@@ -97,6 +97,10 @@ struct anymal_config {
     /// Drives as implicit PD solver rows (PhysX's form) instead of explicit PD torques each
     /// substep; see the file comment for why explicit is the default.
     bool implicit_drives = false;
+    /// Collision detection without Bullet's broadphase after the first step (the robot's colliders
+    /// meet only the ground plane; sim/bullet_world.hpp's lean_collision_world): the same numbers.
+    /// false: every step runs the bounding-box update and the overlap search.
+    bool lean_collision = true;
     /// Default joint angles (rad), DOF order LF, LH, RF, RH x (HAA, HFE, KFE).
     std::array<double, 12> default_angles{0.03, 0.4, -0.8, 0.03, -0.4, 0.8, -0.03, 0.4, -0.8, -0.03, -0.4, 0.8};
     // commands (randomCommandVelocityRanges)
@@ -135,6 +139,7 @@ struct anymal_config {
         c.max_torque = r.number("max_torque", c.max_torque, 0.0, 1e5);
         c.action_scale = r.number("action_scale", c.action_scale, 0.0, 10.0);
         c.implicit_drives = r.boolean("implicit_drives", c.implicit_drives);
+        c.lean_collision = r.boolean("lean_collision", c.lean_collision);
         c.command_x_low = r.number("command_x_low", c.command_x_low, -10.0, 10.0);
         c.command_x_high = r.number("command_x_high", c.command_x_high, -10.0, 10.0);
         c.command_y_low = r.number("command_y_low", c.command_y_low, -10.0, 10.0);
@@ -612,6 +617,7 @@ private:
         info.m_articulatedWarmstartingFactor = 1.0;
         // Bullet's multibody solver has no split-impulse pass for its rows: correct in the velocity solve.
         info.m_splitImpulse = false;
+        world_.set_lean_collision(cfg_.lean_collision);
         std::array<double, num_dofs> q{};
         for (int j = 0; j < num_dofs; ++j) q[j] = cfg_.default_angles[j];
         set_state(btVector3(0, 0, cfg_.start_height), btQuaternion::getIdentity(), q);
