@@ -4,6 +4,10 @@
 
 #include <doctest/doctest.h>
 
+#include <cmath>
+#include <memory>
+#include <vector>
+
 using namespace elemental;
 
 TEST_CASE("the contact-free step computes what stepSimulation computes") {
@@ -90,4 +94,69 @@ TEST_CASE("lean collision: refused where two colliders can meet without the grou
     extra->finalizeMultiDof();
     lean.w.add_collider(extra, -1, box, 1, -1); // meets the spheres (their mask is 1)
     CHECK_THROWS_AS(lean.w.step(1.0 / 120), std::logic_error);
+}
+
+TEST_CASE("lean drive and limit rows: Bullet's numbers to the bit on a branched, fixed-base and a floating-base body") {
+    // A base with two 2-link branches, hinges about alternating axes; each joint has a limit and a
+    // saturating implicit PD drive whose target jumps every 20 steps.
+    auto run = [](bool lean, bool fixed_base) {
+        bullet_world w;
+        auto mb = std::make_unique<btMultiBody>(4, 1.0, btVector3(0.01, 0.01, 0.01), fixed_base, false);
+        const int parent[4] = {-1, 0, -1, 2};
+        for (int l = 0; l < 4; ++l)
+            mb->setupRevolute(l, 0.3 + 0.1 * l, btVector3(0.002, 0.003, 0.001), parent[l], btQuaternion::getIdentity(),
+                              l % 2 ? btVector3(0, 1, 0) : btVector3(1, 0, 0),
+                              btVector3(parent[l] < 0 ? (l ? -0.1 : 0.1) : 0.1, 0, 0), btVector3(0.05, 0, 0), true);
+        mb->finalizeMultiDof();
+        mb->setCanSleep(false);
+        mb->setBasePos(btVector3(0, 0, 1));
+        btMultiBody* b = w.add(std::move(mb));
+        // Colliders that meet nothing: without one a link has no simulation island, and Bullet
+        // never solves the rows of its constraints.
+        auto* ball = w.own(std::make_unique<btSphereShape>(0.02));
+        for (int l = -1; l < 4; ++l) w.add_collider(b, l, ball, 2, 0);
+        std::vector<implicit_pd_drive*> drives;
+        for (int l = 0; l < 4; ++l) {
+            w.add_constraint(std::make_unique<speculative_joint_limit>(b, l, -0.5, 0.4, lean));
+            auto d = std::make_unique<implicit_pd_drive>(b, l, 20.0, 0.5, 0.3, lean);
+            drives.push_back(d.get());
+            w.add_constraint(std::move(d));
+        }
+        rng g(21);
+        std::vector<double> trace;
+        for (int t = 0; t < 300; ++t) {
+            if (t % 20 == 0)
+                for (auto* d : drives) d->set_target(uniform(g, -1.0f, 1.0f));
+            w.step(1.0 / 120);
+            for (int l = 0; l < 4; ++l) {
+                trace.push_back(b->getJointPos(l));
+                trace.push_back(b->getJointVel(l));
+            }
+            trace.push_back(b->getBasePos().z());
+        }
+        return trace;
+    };
+    for (bool fixed : {true, false}) {
+        CAPTURE(fixed);
+        const auto lean = run(true, fixed), bullet = run(false, fixed);
+        REQUIRE(lean.size() == bullet.size());
+        int differing = 0;
+        for (std::size_t i = 0; i < lean.size(); ++i) differing += lean[i] == bullet[i] ? 0 : 1;
+        CHECK(differing == 0);
+        double travel = 0;
+        for (std::size_t i = 9; i < lean.size(); ++i) travel += std::abs(lean[i] - lean[i - 9]);
+        CHECK(travel > 1.0); // the joints moved
+        // The rows acted: each joint stayed inside its limits (within the speculative rows' slack)
+        // and the drives changed the motion (without rows the branches swing through them).
+        double lowest = 0, highest = 0;
+        for (std::size_t t = 0; t + 9 <= lean.size(); t += 9)
+            for (int l = 0; l < 4; ++l) {
+                lowest = std::min(lowest, lean[t + 2 * static_cast<std::size_t>(l)]);
+                highest = std::max(highest, lean[t + 2 * static_cast<std::size_t>(l)]);
+            }
+        CHECK(lowest > -0.55);
+        CHECK(highest < 0.45);
+        CHECK(lowest < -0.3);
+        CHECK(highest > 0.25);
+    }
 }

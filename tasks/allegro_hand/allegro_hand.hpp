@@ -146,6 +146,10 @@ struct allegro_hand_config {
     double reset_dof_pos_noise = 0.2;       ///< resetDofPosRandomInterval
     double reset_dof_vel_noise = 0.0;       ///< resetDofVelRandomInterval
     bool random_object_rotation = true;     ///< the reference's Rx(pi r0) Ry(pi r1) start orientation
+    /// Joint-limit and drive rows set up with one articulated-body pass instead of Bullet's two
+    /// (sim/bullet_world.hpp's fill_one_sided_limit_row; the same numbers). false: Bullet's
+    /// fillMultiBodyConstraint for both.
+    bool lean_rows = true;
     // drives (DOF properties set by the task)
     double stiffness = 3.0, damping = 0.1, effort = 0.5, armature = 0.001;
     double max_joint_velocity = 6.283; ///< rad/s, the URDF's velocity limit (all 16 joints)
@@ -180,6 +184,7 @@ struct allegro_hand_config {
         c.reset_dof_pos_noise = r.number("reset_dof_pos_noise", c.reset_dof_pos_noise, 0.0, 1.0);
         c.reset_dof_vel_noise = r.number("reset_dof_vel_noise", c.reset_dof_vel_noise, 0.0, 10.0);
         c.random_object_rotation = r.boolean("random_object_rotation", c.random_object_rotation);
+        c.lean_rows = r.boolean("lean_rows", c.lean_rows);
         c.stiffness = r.number("stiffness", c.stiffness, 0.0, 1e4);
         c.damping = r.number("damping", c.damping, 0.0, 1e3);
         c.effort = r.number("effort", c.effort, 0.0, 1e3);
@@ -643,11 +648,11 @@ private:
             material(world_.add_collider(hand_, j, boxes(pieces, to_body), hand_group, hand_mask), tip ? tip_color : (j % 2 ? white : black));
         }
         for (int j = 0; j < num_dofs; ++j) {
-            auto limit = std::make_unique<speculative_joint_limit>(hand_, j, lower(j), upper(j));
+            auto limit = std::make_unique<speculative_joint_limit>(hand_, j, lower(j), upper(j), cfg_.lean_rows);
             limit->finalizeMultiDof(); // allocates the rows' impulse slots, which set_state clears
             limits_[static_cast<std::size_t>(j)] = limit.get();
             world_.add_constraint(std::move(limit));
-            auto drive = std::make_unique<implicit_pd_drive>(hand_, j, cfg_.stiffness, cfg_.damping, cfg_.effort);
+            auto drive = std::make_unique<implicit_pd_drive>(hand_, j, cfg_.stiffness, cfg_.damping, cfg_.effort, cfg_.lean_rows);
             drive->finalizeMultiDof();
             drives_[static_cast<std::size_t>(j)] = drive.get();
             world_.add_constraint(std::move(drive));

@@ -150,6 +150,10 @@ struct shadow_hand_config {
     double pen_radius = 0.008, pen_half_length = 0.1, pen_density = 1000.0; ///< pen.xml: capsule size 0.008 0.1
     double block_size = 0.05, block_density = 567.0;                        ///< cube_multicolor.urdf
     // tendons: 0.00705 q(J0) - 0.00805 q(J1) in [-0.001, 0.001]
+    /// Joint-limit and drive rows set up with one articulated-body pass instead of Bullet's two
+    /// (sim/bullet_world.hpp's fill_one_sided_limit_row; the same numbers). false: Bullet's
+    /// fillMultiBodyConstraint for both.
+    bool lean_rows = true;
     double tendon_ratio = 0.00805 / 0.00705;
     double tendon_slack = 0.001 / 0.00705; ///< rad of q(J0) either side of tendon_ratio q(J1)
     double max_joint_velocity = 100.0;     ///< rad/s, PhysX's default (the MJCF sets none)
@@ -190,6 +194,7 @@ struct shadow_hand_config {
         c.pen_density = r.number("pen_density", c.pen_density, 1.0, 1e5);
         c.block_size = r.number("block_size", c.block_size, 0.01, 0.2);
         c.block_density = r.number("block_density", c.block_density, 1.0, 1e5);
+        c.lean_rows = r.boolean("lean_rows", c.lean_rows);
         c.tendon_ratio = r.number("tendon_ratio", c.tendon_ratio, 0.0, 10.0);
         c.tendon_slack = r.number("tendon_slack", c.tendon_slack, 0.0, 3.2);
         c.max_joint_velocity = r.number("max_joint_velocity", c.max_joint_velocity, 0.1, 1e4);
@@ -776,13 +781,13 @@ private:
         for (int j = 0; j < num_dofs; ++j) {
             const auto sj = static_cast<std::size_t>(j);
             const body& B = bodies[sj];
-            auto limit = std::make_unique<islanded<speculative_joint_limit>>(hand_, j, lower(j), upper(j));
+            auto limit = std::make_unique<islanded<speculative_joint_limit>>(hand_, j, lower(j), upper(j), cfg_.lean_rows);
             limit->finalizeMultiDof(); // allocates the rows' impulse slots, which set_state clears
             limits_[sj] = limit.get();
             world_.add_constraint(std::move(limit));
             // a driven joint: position drive (kp, joint damping, forcerange); a coupled one: its damper
             const double effort = B.kp > 0 ? B.effort : 1e9;
-            auto drive = std::make_unique<islanded<implicit_pd_drive>>(hand_, j, B.kp, B.damping, effort);
+            auto drive = std::make_unique<islanded<implicit_pd_drive>>(hand_, j, B.kp, B.damping, effort, cfg_.lean_rows);
             drive->finalizeMultiDof();
             drives_[sj] = drive.get();
             world_.add_constraint(std::move(drive));

@@ -253,8 +253,12 @@ private:
 /// at their gains an explicit PD torque is unstable at any step these tasks can afford.
 class implicit_pd_drive : public btMultiBodyJointMotor {
 public:
-    implicit_pd_drive(btMultiBody* body, int link, double kp, double kd, double max_torque)
-        : btMultiBodyJointMotor(body, link, 0.0, 1.0), kp_(kp), kd_(kd), max_torque_(max_torque) {}
+    /// `lean` (the default): the row set up by `fill_one_sided_limit_row` (defined below) plus the
+    /// two-sided bounds and the velocity target, the same numbers as Bullet's
+    /// `fillMultiBodyConstraint` at one articulated-body pass instead of two (a motor's jacobian
+    /// is nonzero on side A only); false: Bullet's `fillMultiBodyConstraint`.
+    implicit_pd_drive(btMultiBody* body, int link, double kp, double kd, double max_torque, bool lean = true)
+        : btMultiBodyJointMotor(body, link, 0.0, 1.0), kp_(kp), kd_(kd), max_torque_(max_torque), lean_(lean) {}
 
     void set_target(double q) noexcept { target_ = q; }
     /// A disabled drive adds no row (the explicit-PD comparison applies torques instead).
@@ -272,8 +276,10 @@ public:
         const btVector3 zero(0, 0, 0);
         const btScalar max_impulse = max_torque_ * dt;
         btMultiBodySolverConstraint& c = rows.expandNonInitializing();
-        fillMultiBodyConstraint(c, data, jacobianA(0), jacobianB(0), zero, zero, zero, zero, 0, info, -max_impulse,
-                                max_impulse, false, 1, false, v_star);
+        if (lean_) fill_lean(c, data, info, v_star, max_impulse);
+        else
+            fillMultiBodyConstraint(c, data, jacobianA(0), jacobianB(0), zero, zero, zero, zero, 0, info, -max_impulse,
+                                    max_impulse, false, 1, false, v_star);
         c.m_orgConstraint = this;
         c.m_orgDofIndex = 0;
         const btVector3 axis = quatRotate(m_bodyA->getLink(m_linkA).m_cachedWorldTransform.getRotation(),
@@ -292,10 +298,21 @@ public:
         }
     }
 
+    /// Rows by `fill_one_sided_limit_row` (true) or Bullet's `fillMultiBodyConstraint` (false).
+    void set_lean(bool lean) noexcept { lean_ = lean; }
+
 private:
+    /// What `fillMultiBodyConstraint(c, data, jacA, jacB, 0, 0, 0, 0, 0, info, -max, max, false, 1,
+    /// false, v_star)` computes, in its order: the one-sided row, then the bounds, and the
+    /// right-hand side from a zero position error (erp times -0) and the velocity error
+    /// (v_star - J v) times damping 1, each scaled by the effective mass.
+    void fill_lean(btMultiBodySolverConstraint& c, btMultiBodyJacobianData& data, const btContactSolverInfo& info,
+                   btScalar v_star, btScalar max_impulse);
+
     double kp_, kd_, max_torque_;
     double target_ = 0.0;
     bool enabled_ = true;
+    bool lean_;
 };
 
 /// Sets up one row of a joint-limit constraint whose two sides are the same body and whose
@@ -355,6 +372,20 @@ inline btScalar fill_one_sided_limit_row(btMultiBodySolverConstraint& c, btMulti
     c.m_lowerLimit = 0;
     c.m_upperLimit = max_impulse;
     return rel_vel;
+}
+
+inline void implicit_pd_drive::fill_lean(btMultiBodySolverConstraint& c, btMultiBodyJacobianData& data,
+                                         const btContactSolverInfo& info, btScalar v_star, btScalar max_impulse) {
+    const btScalar rel_vel = fill_one_sided_limit_row(c, data, m_bodyA, m_linkA, jacobianA(0), jacobianB(0), max_impulse);
+    c.m_linkB = m_linkB; // as Bullet records it (the parent link; no number depends on it)
+    const btScalar damping = 1;
+    const btScalar velocity_error = (v_star - rel_vel) * damping;
+    const btScalar positional_error = -btScalar(0) * info.m_erp / info.m_timeStep;
+    c.m_rhs = positional_error * c.m_jacDiagABInv + velocity_error * c.m_jacDiagABInv;
+    c.m_rhsPenetration = 0;
+    c.m_cfm = 0;
+    c.m_lowerLimit = -max_impulse;
+    c.m_upperLimit = max_impulse;
 }
 
 /// The speculative rule of the unilateral rows below: a row is needed once its gap (> 0: inside
