@@ -87,6 +87,12 @@ void run(benchmark::State& state, const tasks::allegro_hand::config& c) {
 }
 
 void allegro_hand_steps(benchmark::State& state) { run(state, {}); }
+/// `task.lean_rows` false: Bullet's own setup of the limit and drive rows (the same numbers; #20's before/after).
+void allegro_hand_bullet_rows_steps(benchmark::State& state) {
+    tasks::allegro_hand::config c;
+    c.lean_rows = false;
+    run(state, c);
+}
 void allegro_hand_steps_10_iterations(benchmark::State& state) {
     tasks::allegro_hand::config c;
     c.physics.solver_iterations = 10;
@@ -268,6 +274,7 @@ void mujoco_allegro_hand_steps(benchmark::State& state) {
 } // namespace
 
 BENCHMARK(allegro_hand_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(allegro_hand_bullet_rows_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(allegro_hand_steps_10_iterations)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 
 #ifdef ELEMENTAL_HAVE_MUJOCO

@@ -78,12 +78,19 @@ void run(benchmark::State& state, const tasks::shadow_hand::config& c) {
 }
 
 void shadow_hand_steps(benchmark::State& state) { run(state, {}); }
+/// `task.lean_rows` false: Bullet's own setup of the limit and drive rows (the same numbers; #20's before/after).
+void shadow_hand_bullet_rows_steps(benchmark::State& state) {
+    tasks::shadow_hand::config c;
+    c.lean_rows = false;
+    run(state, c);
+}
 void shadow_hand_block_steps(benchmark::State& state) {
     tasks::shadow_hand::config c;
     c.object_type = "block";
     run(state, c);
 }
 BENCHMARK(shadow_hand_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(shadow_hand_bullet_rows_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(shadow_hand_block_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 
 #ifdef ELEMENTAL_HAVE_MUJOCO
