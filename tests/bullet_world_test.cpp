@@ -65,7 +65,7 @@ struct two_spheres {
 };
 } // namespace
 
-TEST_CASE("lean collision: refused where two colliders can meet without the ground; the same numbers where not") {
+TEST_CASE("lean collision: refused where two colliders can meet without the ground, the same numbers where not") {
     two_spheres meeting(-1);
     CHECK_THROWS_WITH_AS(meeting.w.set_lean_collision(true), doctest::Contains("can meet without a ground plane"),
                          std::logic_error);
