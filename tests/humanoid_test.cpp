@@ -390,7 +390,7 @@ TEST_CASE("the paper's Box 1-4 indices: obs[1] forward velocity, obs[2] lateral 
     CHECK(obs[7] == doctest::Approx(M_PI / 6).epsilon(1e-4)); // yaw
 }
 
-TEST_CASE("lean joint-limit rows: the same steps to the bit as Bullet's own row setup") {
+TEST_CASE("lean joint-limit and spring-damper rows: the same steps to the bit as Bullet's own row setup") {
     auto roll = [](bool lean) {
         tasks::humanoid_config cfg;
         cfg.lean_limit_rows = lean;

@@ -132,8 +132,9 @@ struct humanoid_config {
     // model
     double density = 1000.0;          ///< kg/m^3 of every geom (MuJoCo's default)
     bool passive_joint_forces = true; ///< the file's joint stiffness (towards 0) and damping, as MuJoCo applies them
-    /// Limit rows set up with one articulated-body pass instead of Bullet's two, the same numbers
-    /// (sim/bullet_world.hpp's `fill_one_sided_limit_row`); false: Bullet's setup.
+    /// Limit rows and the implicit spring-damper rows set up with one articulated-body pass instead
+    /// of Bullet's two, the same numbers (sim/bullet_world.hpp's `fill_one_sided_limit_row`);
+    /// false: Bullet's setup for both.
     bool lean_limit_rows = true;
     /// A joint's spring-damper is an implicit solver row when damping x substep / effective
     /// inertia reaches this (explicit torques are unstable near 2), else explicit torques; 0 = all rows.
@@ -809,7 +810,8 @@ private:
             for (int j = 0; j < num_dofs; ++j) {
                 if (explicit_passive_[static_cast<std::size_t>(j)]) continue;
                 const auto& jt = joints[static_cast<std::size_t>(j)];
-                auto d = std::make_unique<islanded<implicit_pd_drive>>(body_, j, jt.stiffness, jt.damping, 1e9);
+                auto d = std::make_unique<islanded<implicit_pd_drive>>(body_, j, jt.stiffness, jt.damping, 1e9,
+                                                                       cfg_.lean_limit_rows);
                 d->finalizeMultiDof(); // allocates the row's impulse slot, which reset clears
                 d->set_target(0.0);
                 passive_[static_cast<std::size_t>(j)] = d.get();
