@@ -52,8 +52,9 @@ struct bullet_settings {
 /// pair cache's order, as `stepSimulation` does, and skips what only the broadphase and
 /// continuous collision detection read: the colliders' bounding boxes, the overlap search and
 /// the multibodies' predicted ("interpolation") transforms. So the step computes the same
-/// numbers to the bit (tests/ant_test.cpp, tests/humanoid_test.cpp) for less work: on Ant the
-/// bounding boxes and the search were ~12% of the step and the predicted transforms ~4%.
+/// numbers to the bit (tests/ant_test.cpp, tests/anymal_test.cpp, tests/bullet_world_test.cpp)
+/// for less work: on Ant the bounding boxes and the search were ~12% of the step and the
+/// predicted transforms ~4%.
 /// A collider added later (the count changes) makes the next step a full one, and the pairs are
 /// checked again.
 class lean_collision_world final : public btMultiBodyDynamicsWorld {
@@ -127,7 +128,7 @@ public:
         broadphase_ = std::make_unique<btDbvtBroadphase>();
         solver_ = std::make_unique<btMultiBodyConstraintSolver>();
         world_ = std::make_unique<lean_collision_world>(dispatcher_.get(), broadphase_.get(), solver_.get(),
-                                                             collision_config_.get());
+                                                        collision_config_.get());
         world_->setGravity(btVector3(0, 0, s.gravity_z));
         world_->getSolverInfo().m_numIterations = s.solver_iterations;
         world_->getSolverInfo().m_leastSquaresResidualThreshold = static_cast<btScalar>(s.residual_threshold);
