@@ -6,10 +6,10 @@
 
 #include <doctest/doctest.h>
 
+#include "same_steps.hpp"
+
 #include <array>
 #include <cmath>
-#include <utility>
-#include <vector>
 
 using namespace elemental;
 using tasks::ant;
@@ -278,57 +278,23 @@ TEST_CASE("solver settings: the config keys reach Bullet's solver, and the resid
 }
 
 TEST_CASE("lean joint-limit rows: the same steps to the bit as Bullet's own row setup") {
-    auto roll = [](bool lean) {
-        tasks::ant_config cfg;
-        cfg.lean_limit_rows = lean;
-        vec_env<ant> env(cfg, {.num_envs = 8, .threads = 1, .seed = 11});
-        env.reset();
-        rng g(12);
-        Eigen::MatrixXf a(8, 8);
-        std::vector<Eigen::MatrixXf> obs;
-        for (int t = 0; t < 300; ++t) {
-            // Bang-bang actions drive the joints into their limits, so limit rows are made.
-            for (int i = 0; i < a.size(); ++i) a.data()[i] = uniform(g, -1.0f, 1.0f) < 0 ? -1.0f : 1.0f;
-            obs.push_back(env.step(a).obs);
-        }
-        return obs;
-    };
-    const auto lean = roll(true), bullet = roll(false);
-    REQUIRE(lean.size() == bullet.size());
-    int differing = 0;
-    for (std::size_t t = 0; t < lean.size(); ++t) differing += lean[t] == bullet[t] ? 0 : 1;
-    CHECK(differing == 0);
+    tasks::ant_config lean, bullet;
+    bullet.lean_limit_rows = false;
+    // Bang-bang actions drive the joints into their limits, so limit rows are made.
+    const auto r = testing::same_steps<ant>(lean, bullet, 8, 11, 300, [](rng& g) { return uniform(g, -1.0f, 1.0f) < 0 ? -1.0f : 1.0f; });
+    CHECK(r.differing == 0);
+    CHECK(r.dones > 0); // resets were part of the comparison
     CHECK(config_of({{"lean_limit_rows", false}}).lean_limit_rows == false);
     CHECK(config_of(json::object()).lean_limit_rows);
 }
 
 TEST_CASE("lean collision: the same steps to the bit as stepSimulation's full collision detection") {
-    auto roll = [](bool lean) {
-        tasks::ant_config cfg;
-        cfg.lean_collision = lean;
-        vec_env<ant> env(cfg, {.num_envs = 8, .threads = 1, .seed = 13});
-        env.reset();
-        rng g(14);
-        Eigen::MatrixXf a(8, 8);
-        std::vector<Eigen::MatrixXf> obs;
-        int dones = 0;
-        for (int t = 0; t < 400; ++t) {
-            // Bang-bang actions: feet strike and leave the ground, torsos fall and episodes restart.
-            for (int i = 0; i < a.size(); ++i) a.data()[i] = uniform(g, -1.0f, 1.0f) < 0 ? -1.0f : 1.0f;
-            const auto& s = env.step(a);
-            obs.push_back(s.obs);
-            for (int i = 0; i < 8; ++i) dones += s.done[i] ? 1 : 0;
-        }
-        return std::pair{obs, dones};
-    };
-    const auto [lean, lean_dones] = roll(true);
-    const auto [full, full_dones] = roll(false);
-    REQUIRE(lean.size() == full.size());
-    int differing = 0;
-    for (std::size_t t = 0; t < lean.size(); ++t) differing += lean[t] == full[t] ? 0 : 1;
-    CHECK(differing == 0);
-    CHECK(lean_dones == full_dones);
-    CHECK(lean_dones > 0); // resets were part of the comparison
+    tasks::ant_config lean, full;
+    full.lean_collision = false;
+    // Bang-bang actions: feet strike and leave the ground, torsos fall and episodes restart.
+    const auto r = testing::same_steps<ant>(lean, full, 8, 13, 400, [](rng& g) { return uniform(g, -1.0f, 1.0f) < 0 ? -1.0f : 1.0f; });
+    CHECK(r.differing == 0);
+    CHECK(r.dones > 0);
     CHECK(config_of({{"lean_collision", false}}).lean_collision == false);
     CHECK(config_of(json::object()).lean_collision);
 }

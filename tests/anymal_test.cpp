@@ -9,10 +9,10 @@
 
 #include <doctest/doctest.h>
 
+#include "same_steps.hpp"
+
 #include <array>
 #include <cmath>
-#include <utility>
-#include <vector>
 
 using namespace elemental;
 using tasks::anymal;
@@ -303,32 +303,13 @@ TEST_CASE("determinism: same seed, same trajectory, and 1 and 2 threads agree") 
 }
 
 TEST_CASE("lean collision: the same steps to the bit as stepSimulation's full collision detection") {
-    auto roll = [](bool lean) {
-        tasks::anymal_config cfg;
-        cfg.lean_collision = lean;
-        anymal_env env(cfg, {.num_envs = 4, .threads = 1, .seed = 5});
-        env.reset();
-        rng g(6);
-        Eigen::MatrixXf a(12, 4);
-        std::vector<Eigen::MatrixXf> obs;
-        int dones = 0;
-        for (int t = 0; t < 300; ++t) {
-            // Large random targets: the robot stumbles, its thighs and base hit the ground, episodes restart.
-            for (int i = 0; i < a.size(); ++i) a.data()[i] = uniform(g, -3, 3);
-            const auto& b = env.step(a);
-            obs.push_back(b.obs);
-            for (int i = 0; i < 4; ++i) dones += b.done[i] ? 1 : 0;
-        }
-        return std::pair{obs, dones};
-    };
-    const auto [lean, lean_dones] = roll(true);
-    const auto [full, full_dones] = roll(false);
-    REQUIRE(lean.size() == full.size());
-    int differing = 0;
-    for (std::size_t t = 0; t < lean.size(); ++t) differing += lean[t] == full[t] ? 0 : 1;
-    CHECK(differing == 0);
-    CHECK(lean_dones == full_dones);
-    CHECK(lean_dones > 0); // resets were part of the comparison
+    tasks::anymal_config lean, full;
+    full.lean_collision = false;
+    // Large random targets: the robot stumbles, its thighs and base hit the ground, episodes restart.
+    const auto r = testing::same_steps<anymal>(lean, full, 4, 5, 300, [](rng& g) { return uniform(g, -3.0f, 3.0f); });
+    CHECK(r.differing == 0);
+    CHECK(r.dones > 0);
+    CHECK_FALSE(tasks::anymal_config::from_json({{"lean_collision", false}}).lean_collision);
 }
 
 TEST_CASE("calibration: a uniform-random policy's success near the paper's Random row (-2.45)") {

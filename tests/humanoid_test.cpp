@@ -7,6 +7,8 @@
 
 #include <doctest/doctest.h>
 
+#include "same_steps.hpp"
+
 #include <array>
 #include <cmath>
 #include <tuple>
@@ -391,24 +393,11 @@ TEST_CASE("the paper's Box 1-4 indices: obs[1] forward velocity, obs[2] lateral 
 }
 
 TEST_CASE("lean joint-limit and spring-damper rows: the same steps to the bit as Bullet's own row setup") {
-    auto roll = [](bool lean) {
-        tasks::humanoid_config cfg;
-        cfg.lean_limit_rows = lean;
-        humanoid_env env(cfg, {.num_envs = 4, .threads = 1, .seed = 21});
-        env.reset();
-        Eigen::MatrixXf a(21, 4);
-        rng g(22);
-        std::vector<Eigen::MatrixXf> obs;
-        for (int t = 0; t < 150; ++t) {
-            for (int i = 0; i < a.size(); ++i) a.data()[i] = uniform(g, -1, 1) < 0 ? -1.0f : 1.0f;
-            obs.push_back(env.step(a).obs);
-        }
-        return obs;
-    };
-    const auto lean = roll(true), bullet = roll(false);
-    int differing = 0;
-    for (std::size_t t = 0; t < lean.size(); ++t) differing += lean[t] == bullet[t] ? 0 : 1;
-    CHECK(differing == 0);
+    tasks::humanoid_config lean, bullet;
+    bullet.lean_limit_rows = false;
+    const auto r = testing::same_steps<tasks::humanoid>(lean, bullet, 4, 21, 150, [](rng& g) { return uniform(g, -1.0f, 1.0f) < 0 ? -1.0f : 1.0f; });
+    CHECK(r.differing == 0);
+    CHECK(r.dones > 0);
     CHECK_FALSE(tasks::humanoid_config::from_json({{"lean_limit_rows", false}}).lean_limit_rows);
 }
 

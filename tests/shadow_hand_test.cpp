@@ -11,10 +11,11 @@
 
 #include <doctest/doctest.h>
 
+#include "same_steps.hpp"
+
 #include <array>
 #include <cmath>
 #include <cstdio>
-#include <utility>
 
 using namespace elemental;
 using tasks::shadow_hand;
@@ -418,30 +419,13 @@ TEST_CASE("reset: the object within 1 cm of its start (the pen along the hand, t
 }
 
 TEST_CASE("lean rows: limit and drive rows with one articulated-body pass give Bullet's numbers to the bit") {
-    auto run = [](bool lean) {
-        tasks::shadow_hand_config cfg;
-        cfg.lean_rows = lean;
-        shadow_env env(cfg, {.num_envs = 4, .threads = 1, .seed = 3});
-        env.reset();
-        rng g(9);
-        Eigen::MatrixXf a(20, 4);
-        Eigen::MatrixXf trace(211, 4 * 150);
-        int dones = 0;
-        for (int t = 0; t < 150; ++t) {
-            // Full-range random targets: drives saturate, joints reach their limits, the object falls and resets.
-            for (int i = 0; i < a.size(); ++i) a.data()[i] = uniform(g, -1, 1);
-            const auto& b = env.step(a);
-            trace.middleCols(4 * t, 4) = b.next_obs;
-            for (int i = 0; i < 4; ++i) dones += b.done[i] ? 1 : 0;
-        }
-        return std::pair{trace, dones};
-    };
-    const auto [lean, lean_dones] = run(true);
-    const auto [bullet, bullet_dones] = run(false);
-    CHECK((lean.array() == bullet.array()).all());
-    CHECK(lean_dones == bullet_dones);
-    CHECK(lean_dones > 0);
-    CHECK(lean.allFinite());
+    tasks::shadow_hand_config lean, bullet;
+    bullet.lean_rows = false;
+    // Full-range random targets: drives saturate, joints reach their limits, the object falls and resets.
+    const auto r = testing::same_steps<tasks::shadow_hand>(lean, bullet, 4, 3, 150, [](rng& g) { return uniform(g, -1.0f, 1.0f); });
+    CHECK(r.differing == 0);
+    CHECK(r.dones > 0);
+    CHECK_FALSE(tasks::shadow_hand_config::from_json({{"lean_rows", false}}).lean_rows);
 }
 
 TEST_CASE("determinism: the same seed gives the same trajectory at 2 threads, another seed another one") {
