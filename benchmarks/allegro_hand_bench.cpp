@@ -93,6 +93,13 @@ void allegro_hand_bullet_rows_steps(benchmark::State& state) {
     c.lean_rows = false;
     run(state, c);
 }
+/// `task.sparse_solve` false: Bullet's own solver iterations over every degree of freedom of each
+/// row (the same numbers; #20's before/after).
+void allegro_hand_dense_solve_steps(benchmark::State& state) {
+    tasks::allegro_hand::config c;
+    c.physics.sparse_solve = false;
+    run(state, c);
+}
 void allegro_hand_steps_10_iterations(benchmark::State& state) {
     tasks::allegro_hand::config c;
     c.physics.solver_iterations = 10;
@@ -275,6 +282,7 @@ void mujoco_allegro_hand_steps(benchmark::State& state) {
 
 BENCHMARK(allegro_hand_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(allegro_hand_bullet_rows_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(allegro_hand_dense_solve_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(allegro_hand_steps_10_iterations)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 
 #ifdef ELEMENTAL_HAVE_MUJOCO

@@ -36,6 +36,15 @@ void ant_full_collision_steps(benchmark::State& state) {
 }
 BENCHMARK(ant_full_collision_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 
+/// `task.sparse_solve` false: Bullet's own solver iterations over every degree of freedom of each
+/// row (the same numbers; #20's before/after).
+void ant_dense_solve_steps(benchmark::State& state) {
+    tasks::ant_config cfg;
+    cfg.physics.sparse_solve = false;
+    vec_env_steps<tasks::ant>(state, cfg);
+}
+BENCHMARK(ant_dense_solve_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
+
 /// The solver study (#20): `ant_solver/worlds:64/threads:1/iterations:N/residual:K`, Bullet's
 /// Gauss-Seidel iterations per physics step (the task's default 10) and its residual threshold
 /// (K = 0: off, Bullet's default; else 10^-K), the rest as ant_steps. Their effect on the expert

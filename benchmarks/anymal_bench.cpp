@@ -39,6 +39,15 @@ void anymal_full_collision_steps(benchmark::State& state) {
 }
 BENCHMARK(anymal_full_collision_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 
+/// `task.sparse_solve` false: Bullet's own solver iterations over every degree of freedom of each
+/// row (the same numbers; #20's before/after).
+void anymal_dense_solve_steps(benchmark::State& state) {
+    tasks::anymal_config cfg;
+    cfg.physics.sparse_solve = false;
+    vec_env_steps<tasks::anymal>(state, cfg);
+}
+BENCHMARK(anymal_dense_solve_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
+
 #ifdef ELEMENTAL_HAVE_MUJOCO
 /// The peer: PD targets 0.5 a + the default angles, two 0.01 s steps per control step, a reset on
 /// a base or thigh contact or after 2500 steps, the task's start ranges.

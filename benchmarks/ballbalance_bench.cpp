@@ -31,6 +31,15 @@ constexpr int act_dim = 3;
 void ballbalance_steps(benchmark::State& state) { vec_env_steps<tasks::ballbalance>(state); }
 BENCHMARK(ballbalance_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 
+/// `task.sparse_solve` false: Bullet's own solver iterations over every degree of freedom of each
+/// row (the same numbers; #20's before/after).
+void ballbalance_dense_solve_steps(benchmark::State& state) {
+    tasks::ballbalance_config cfg;
+    cfg.physics.sparse_solve = false;
+    vec_env_steps<tasks::ballbalance>(state, cfg);
+}
+BENCHMARK(ballbalance_dense_solve_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
+
 #ifdef ELEMENTAL_HAVE_MUJOCO
 /// The peer: knee targets integrated from the actions as the task does, 4 x 0.0025 s per control
 /// step, the ball dropped as the task drops it.

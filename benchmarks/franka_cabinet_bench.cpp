@@ -32,4 +32,13 @@ void franka_cabinet_steps_no_props(benchmark::State& state) {
 BENCHMARK(franka_cabinet_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(franka_cabinet_steps_no_props)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 
+/// `task.sparse_solve` false: Bullet's own solver iterations over every degree of freedom of each
+/// row (the same numbers; #20's before/after).
+void franka_cabinet_dense_solve_steps(benchmark::State& state) {
+    tasks::franka_cabinet_config cfg;
+    cfg.physics.sparse_solve = false;
+    bench::vec_env_steps<tasks::franka_cabinet>(state, cfg);
+}
+BENCHMARK(franka_cabinet_dense_solve_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
+
 BENCHMARK_MAIN();

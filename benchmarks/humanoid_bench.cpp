@@ -46,10 +46,10 @@ namespace {
 constexpr int act_dim = 21;
 constexpr const char* debian_humanoid = "/usr/share/mujoco/model/humanoid/humanoid.xml";
 
-void humanoid_steps(benchmark::State& state) {
+void run_humanoid(benchmark::State& state, const tasks::humanoid_config& cfg) {
     const int n = static_cast<int>(state.range(0));
     const int threads = static_cast<int>(state.range(1));
-    vec_env<tasks::humanoid> env({}, {.num_envs = n, .threads = threads, .seed = 1});
+    vec_env<tasks::humanoid> env(cfg, {.num_envs = n, .threads = threads, .seed = 1});
     env.reset();
     std::int64_t resets = 0;
     time_steps(state, n, act_dim, [&](const Eigen::MatrixXf& a) {
@@ -59,7 +59,17 @@ void humanoid_steps(benchmark::State& state) {
     state.counters["blowups"] = static_cast<double>(env.last().blowups);
     state.counters["steps_per_episode"] = resets ? static_cast<double>(state.iterations() * n) / static_cast<double>(resets) : 0.0;
 }
+void humanoid_steps(benchmark::State& state) { run_humanoid(state, {}); }
 BENCHMARK(humanoid_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
+
+/// `task.sparse_solve` false: Bullet's own solver iterations over every degree of freedom of each
+/// row (the same numbers; #20's before/after).
+void humanoid_dense_solve_steps(benchmark::State& state) {
+    tasks::humanoid_config cfg;
+    cfg.physics.sparse_solve = false;
+    run_humanoid(state, cfg);
+}
+BENCHMARK(humanoid_dense_solve_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 
 #ifdef ELEMENTAL_HAVE_MUJOCO
 mjModel* load_debian_humanoid() {

@@ -84,6 +84,13 @@ void shadow_hand_bullet_rows_steps(benchmark::State& state) {
     c.lean_rows = false;
     run(state, c);
 }
+/// `task.sparse_solve` false: Bullet's own solver iterations over every degree of freedom of each
+/// row (the same numbers; #20's before/after).
+void shadow_hand_dense_solve_steps(benchmark::State& state) {
+    tasks::shadow_hand::config c;
+    c.physics.sparse_solve = false;
+    run(state, c);
+}
 void shadow_hand_block_steps(benchmark::State& state) {
     tasks::shadow_hand::config c;
     c.object_type = "block";
@@ -91,6 +98,7 @@ void shadow_hand_block_steps(benchmark::State& state) {
 }
 BENCHMARK(shadow_hand_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(shadow_hand_bullet_rows_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(shadow_hand_dense_solve_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(shadow_hand_block_steps)->ArgNames({"worlds", "threads"})->Args({64, 1})->Args({64, 2})->UseRealTime()->Unit(benchmark::kMillisecond);
 
 #ifdef ELEMENTAL_HAVE_MUJOCO

@@ -1,6 +1,6 @@
 #pragma once
 /// The tests' check that two configurations of one task step the same to the bit (the lean
-/// physics paths against Bullet's own: tests/{ant,anymal,humanoid,allegro_hand,shadow_hand}_test.cpp).
+/// physics paths against Bullet's own: tests/{ant,anymal,humanoid,allegro_hand,shadow_hand,franka_cabinet,ballbalance}_test.cpp).
 #include <elemental/sim/vec_env.hpp>
 #include <elemental/util/rng.hpp>
 

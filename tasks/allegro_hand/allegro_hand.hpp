@@ -196,6 +196,7 @@ struct allegro_hand_config {
         c.restitution = r.number("restitution", c.restitution, 0.0, 1.0);
         c.physics.gravity_z = r.number("gravity_z", c.physics.gravity_z, -100.0, 100.0);
         c.physics.solver_iterations = r.number("solver_iterations", c.physics.solver_iterations, 1, 1000);
+        c.physics.sparse_solve = r.boolean("sparse_solve", c.physics.sparse_solve);
         r.finish();
         return c;
     }

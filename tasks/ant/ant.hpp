@@ -160,6 +160,7 @@ struct ant_config {
         c.lean_collision = r.boolean("lean_collision", c.lean_collision);
         c.physics.gravity_z = r.number("gravity_z", c.physics.gravity_z, -100.0, 100.0);
         c.physics.solver_iterations = r.number("solver_iterations", c.physics.solver_iterations, 1, 1000);
+        c.physics.sparse_solve = r.boolean("sparse_solve", c.physics.sparse_solve);
         c.physics.residual_threshold = r.number("solver_residual_threshold", c.physics.residual_threshold, 0.0, 1.0);
         r.finish();
         if (c.target_x * c.target_x + c.target_y * c.target_y < 1.0)

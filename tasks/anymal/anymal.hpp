@@ -163,6 +163,7 @@ struct anymal_config {
         c.max_joint_speed = r.number("max_joint_speed", c.max_joint_speed, 1.0, 1e5);
         c.physics.gravity_z = r.number("gravity_z", c.physics.gravity_z, -100.0, 100.0);
         c.physics.solver_iterations = r.number("solver_iterations", c.physics.solver_iterations, 1, 1000);
+        c.physics.sparse_solve = r.boolean("sparse_solve", c.physics.sparse_solve);
         r.finish();
         auto ordered = [](const char* lo_name, double lo, const char* hi_name, double hi) {
             if (lo > hi)

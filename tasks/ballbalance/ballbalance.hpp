@@ -155,6 +155,7 @@ struct ballbalance_config {
         c.restitution = r.number("restitution", c.restitution, 0.0, 1.0);
         c.physics.gravity_z = r.number("gravity_z", c.physics.gravity_z, -100.0, 100.0);
         c.physics.solver_iterations = r.number("solver_iterations", c.physics.solver_iterations, 1, 1000);
+        c.physics.sparse_solve = r.boolean("sparse_solve", c.physics.sparse_solve);
         r.finish();
         if (c.ball_min_dist > c.ball_max_dist)
             throw config_error("elemental.config.range", "task.ball_min_dist = " + std::to_string(c.ball_min_dist) +

@@ -69,6 +69,7 @@ struct cartpole_config {
         c.pole_length = r.number("pole_length", c.pole_length, 0.05, 10.0);
         c.physics.gravity_z = r.number("gravity_z", c.physics.gravity_z, -100.0, 100.0);
         c.physics.solver_iterations = r.number("solver_iterations", c.physics.solver_iterations, 1, 1000);
+        c.physics.sparse_solve = r.boolean("sparse_solve", c.physics.sparse_solve);
         c.contact_free_step = r.boolean("contact_free_step", c.contact_free_step);
         r.finish();
         return c;

@@ -176,6 +176,7 @@ struct humanoid_config {
         c.max_joint_speed = r.number("max_joint_speed", c.max_joint_speed, 1.0, 1e4);
         c.physics.gravity_z = r.number("gravity_z", c.physics.gravity_z, -100.0, 100.0);
         c.physics.solver_iterations = r.number("solver_iterations", c.physics.solver_iterations, 1, 1000);
+        c.physics.sparse_solve = r.boolean("sparse_solve", c.physics.sparse_solve);
         r.finish();
         if (c.target_x * c.target_x + c.target_y * c.target_y < 1.0)
             throw config_error("elemental.config.range", "task.target_x, task.target_y = " + std::to_string(c.target_x) +

@@ -120,6 +120,7 @@ struct quadcopter_config {
         c.reset_joint_range = r.number("reset_joint_range", c.reset_joint_range, 0.0, 30.0 * M_PI / 180.0);
         c.physics.gravity_z = r.number("gravity_z", c.physics.gravity_z, -100.0, 100.0);
         c.physics.solver_iterations = r.number("solver_iterations", c.physics.solver_iterations, 1, 1000);
+        c.physics.sparse_solve = r.boolean("sparse_solve", c.physics.sparse_solve);
         r.finish();
         if (c.reset_z_low > c.reset_z_high)
             throw config_error("elemental.config.range", "task.reset_z_low = " + std::to_string(c.reset_z_low) +

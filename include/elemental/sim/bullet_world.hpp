@@ -17,6 +17,7 @@
 #include <BulletDynamics/Featherstone/btMultiBodyLinkCollider.h>
 
 #include <cmath>
+#include <cstddef>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -41,6 +42,325 @@ struct bullet_settings {
     /// every iteration runs.
     double residual_threshold = 0.0;
     int pool_size = 64; ///< persistent-manifold and collision-algorithm pool entries
+    /// The solver's iterations over each row's nonzeros only (`sparse_row_solver`): the same
+    /// numbers as Bullet's loops over every degree of freedom. false: Bullet's own iterations.
+    bool sparse_solve = true;
+};
+
+/// Bullet's multibody constraint solver whose Gauss-Seidel iterations visit only the nonzeros of
+/// each row. An iteration's row reads J . dv over the body's 6 + n velocity slots and adds
+/// impulse x M^-1 J^T to two copies of them (the solver's dv and the body's own delta); Bullet
+/// loops over all 6 + n. Most of those entries are zero and stay so for the whole solve: a joint
+/// limit or a drive has one nonzero in its jacobian and an empty second side; on a fixed-base
+/// tree (the hands, the Franka arm) a row on one finger moves no other finger, and no row moves
+/// the fixed base. After Bullet's own set-up of the rows, `index_rows` records each row's nonzero
+/// positions; the iterations then run Bullet's `solveSingleIteration` (the order of the rows and
+/// of the friction pairs, the cone clamp, the residual) with the products, sums and updates
+/// over those positions, in increasing order. Skipping a term is exact: a skipped product is
+/// +-0, a running sum that starts at +0 never becomes -0 (in round-to-nearest x + y is -0 only
+/// when both are), and adding +-0 to anything else leaves it unchanged; the same holds for the
+/// two velocity copies, which start at +0. So while every number is finite the steps are
+/// Bullet's to the bit (tests/bullet_world_test.cpp and every contact task's test compare whole
+/// rollouts); once a world has blown up (a NaN impulse), which values turn NaN can differ, which
+/// the tasks' blow-up check treats alike.
+class sparse_row_solver final : public btMultiBodyConstraintSolver {
+public:
+    void set_sparse(bool on) noexcept { sparse_ = on; }
+    [[nodiscard]] bool sparse() const noexcept { return sparse_; }
+
+    /// Entries of the rows' jacobians and velocity responses the iterations visit (`kept`) and
+    /// Bullet's loops visit (`total`), summed over every solve since the last `reset_counts`.
+    struct counts {
+        std::size_t kept = 0, total = 0;
+    };
+    [[nodiscard]] const counts& visited() const noexcept { return counts_; }
+    void reset_counts() noexcept { counts_ = {}; }
+
+protected:
+    btScalar solveGroupCacheFriendlySetup(btCollisionObject** bodies, int num_bodies, btPersistentManifold** manifolds,
+                                          int num_manifolds, btTypedConstraint** constraints, int num_constraints,
+                                          const btContactSolverInfo& info, btIDebugDraw* draw) override {
+        const btScalar r = btMultiBodyConstraintSolver::solveGroupCacheFriendlySetup(bodies, num_bodies, manifolds, num_manifolds,
+                                                                                     constraints, num_constraints, info, draw);
+        if (sparse_) index_rows();
+        return r;
+    }
+
+    btScalar solveSingleIteration(int iteration, btCollisionObject** bodies, int num_bodies, btPersistentManifold** manifolds,
+                                  int num_manifolds, btTypedConstraint** constraints, int num_constraints,
+                                  const btContactSolverInfo& info, btIDebugDraw* draw) override {
+        if (!sparse_)
+            return btMultiBodyConstraintSolver::solveSingleIteration(iteration, bodies, num_bodies, manifolds, num_manifolds,
+                                                                     constraints, num_constraints, info, draw);
+        // The rigid bodies' rows first, as Bullet's multibody solver does.
+        btScalar residual = btSequentialImpulseConstraintSolver::solveSingleIteration(
+            iteration, bodies, num_bodies, manifolds, num_manifolds, constraints, num_constraints, info, draw);
+        btMultiBodyConstraintArray& joint_rows = m_multiBodyNonContactConstraints;
+        btScalar joint_residual = 0;
+        for (int inner = 0; inner < info.m_numNonContactInnerIterations; ++inner) {
+            joint_residual = 0;
+            const int n = joint_rows.size();
+            for (int j = 0; j < n; ++j) {
+                const int at = iteration & 1 ? j : n - 1 - j; // Bullet alternates the direction
+                const btScalar r = resolve(joint_rows[at], patterns_[0][at]);
+                joint_residual = btMax(joint_residual, r * r);
+                touched(joint_rows[at]);
+            }
+        }
+        residual = btMax(residual, joint_residual);
+        const bool iterate = iteration < info.m_numIterations;
+        btMultiBodyConstraintArray& normal = m_multiBodyNormalContactConstraints;
+        for (int j = 0; j < normal.size(); ++j) {
+            btScalar r = 0;
+            if (iterate) r = resolve(normal[j], patterns_[1][j]);
+            residual = btMax(residual, r * r);
+            touched(normal[j]);
+        }
+        btMultiBodyConstraintArray& friction = m_multiBodyFrictionContactConstraints;
+        if ((info.m_solverMode & SOLVER_USE_2_FRICTION_DIRECTIONS) && (info.m_solverMode & SOLVER_DISABLE_IMPLICIT_CONE_FRICTION) == 0) {
+            btMultiBodyConstraintArray& spinning = m_multiBodySpinningFrictionContactConstraints;
+            for (int j = 0; j < spinning.size(); ++j) {
+                if (!iterate) continue;
+                btMultiBodySolverConstraint& c = spinning[j];
+                const btScalar total = normal[c.m_frictionIndex].m_appliedImpulse;
+                if (total > btScalar(0)) {
+                    c.m_lowerLimit = -(c.m_friction * total);
+                    c.m_upperLimit = c.m_friction * total;
+                    const btScalar r = resolve(c, patterns_[4][j]);
+                    residual = btMax(residual, r * r);
+                    touched(c);
+                }
+            }
+            btMultiBodyConstraintArray& torsional = m_multiBodyTorsionalFrictionContactConstraints;
+            for (int j = 0; j + 1 < torsional.size(); j += 2) { // pairs: the contact's two directions
+                if (!iterate) continue;
+                btMultiBodySolverConstraint& c = torsional[j];
+                btMultiBodySolverConstraint& d = torsional[j + 1];
+                const btScalar total = normal[c.m_frictionIndex].m_appliedImpulse;
+                if (total > btScalar(0) && c.m_frictionIndex == d.m_frictionIndex) {
+                    set_cone_limits(c, d, total);
+                    const btScalar r = resolve_cone(c, patterns_[3][j], d, patterns_[3][j + 1]);
+                    residual = btMax(residual, r * r);
+                    touched(c);
+                    touched(d);
+                }
+            }
+            for (int j = 0; j + 1 < friction.size(); j += 2) {
+                if (!iterate) continue;
+                btMultiBodySolverConstraint& c = friction[j];
+                btMultiBodySolverConstraint& d = friction[j + 1];
+                const btScalar total = normal[c.m_frictionIndex].m_appliedImpulse;
+                if (c.m_frictionIndex == d.m_frictionIndex) {
+                    set_cone_limits(c, d, total);
+                    const btScalar r = resolve_cone(c, patterns_[2][j], d, patterns_[2][j + 1]);
+                    residual = btMax(residual, r * r);
+                    touched(d);
+                    touched(c);
+                }
+            }
+        } else {
+            for (int j = 0; j < friction.size(); ++j) {
+                if (!iterate) continue;
+                btMultiBodySolverConstraint& c = friction[j];
+                const btScalar total = normal[c.m_frictionIndex].m_appliedImpulse;
+                if (total > btScalar(0)) {
+                    c.m_lowerLimit = -(c.m_friction * total);
+                    c.m_upperLimit = c.m_friction * total;
+                    const btScalar r = resolve(c, patterns_[2][j]);
+                    residual = btMax(residual, r * r);
+                    touched(c);
+                }
+            }
+        }
+        return residual;
+    }
+
+private:
+    struct span {
+        int begin = 0, end = 0; ///< positions idx_[begin..end)
+    };
+    struct side {
+        span jac, response; ///< nonzeros of the jacobian and of the velocity response M^-1 J^T
+    };
+    struct pattern {
+        side a, b;
+    };
+
+    btMultiBodyConstraintArray& rows(int k) {
+        switch (k) {
+        case 0: return m_multiBodyNonContactConstraints;
+        case 1: return m_multiBodyNormalContactConstraints;
+        case 2: return m_multiBodyFrictionContactConstraints;
+        case 3: return m_multiBodyTorsionalFrictionContactConstraints;
+        default: return m_multiBodySpinningFrictionContactConstraints;
+        }
+    }
+
+    span nonzeros(const btScalar* v, int n) {
+        span s;
+        s.begin = static_cast<int>(idx_.size());
+        for (int i = 0; i < n; ++i)
+            if (v[i] != 0) idx_.push_back(i); // a NaN counts as nonzero: it propagates as in Bullet
+        s.end = static_cast<int>(idx_.size());
+        return s;
+    }
+    side pattern_of(const btMultiBody* body, int at) {
+        if (!body) return {};
+        const int n = body->getNumDofs() + 6;
+        side s;
+        s.jac = nonzeros(&m_data.m_jacobians[at], n);
+        s.response = nonzeros(&m_data.m_deltaVelocitiesUnitImpulse[at], n);
+        counts_.kept += static_cast<std::size_t>(s.jac.end - s.jac.begin + s.response.end - s.response.begin);
+        counts_.total += 2 * static_cast<std::size_t>(n);
+        return s;
+    }
+    void index_rows() {
+        idx_.clear();
+        for (int k = 0; k < 5; ++k) {
+            btMultiBodyConstraintArray& r = rows(k);
+            patterns_[k].resize(static_cast<std::size_t>(r.size()));
+            for (int j = 0; j < r.size(); ++j)
+                patterns_[k][static_cast<std::size_t>(j)] = {pattern_of(r[j].m_multiBodyA, r[j].m_jacAindex),
+                                                             pattern_of(r[j].m_multiBodyB, r[j].m_jacBindex)};
+        }
+    }
+
+    static void touched(const btMultiBodySolverConstraint& c) {
+        if (c.m_multiBodyA) c.m_multiBodyA->setPosUpdated(false);
+        if (c.m_multiBodyB) c.m_multiBodyB->setPosUpdated(false);
+    }
+    static void set_cone_limits(btMultiBodySolverConstraint& c, btMultiBodySolverConstraint& d, btScalar total) {
+        c.m_lowerLimit = -(c.m_friction * total);
+        c.m_upperLimit = c.m_friction * total;
+        d.m_lowerLimit = -(d.m_friction * total);
+        d.m_upperLimit = d.m_friction * total;
+    }
+
+    /// J . dv on one side of a row: the multibody's nonzeros, or a rigid body's solver deltas.
+    btScalar side_velocity(const btMultiBodySolverConstraint& c, bool b, const side& s) {
+        const btMultiBody* body = b ? c.m_multiBodyB : c.m_multiBodyA;
+        btScalar v = 0;
+        if (body) {
+            const btScalar* jac = &m_data.m_jacobians[b ? c.m_jacBindex : c.m_jacAindex];
+            const btScalar* dv = &m_data.m_deltaVelocities[b ? c.m_deltaVelBindex : c.m_deltaVelAindex];
+            for (int k = s.jac.begin; k < s.jac.end; ++k) {
+                const int i = idx_[static_cast<std::size_t>(k)];
+                v += jac[i] * dv[i];
+            }
+            return v;
+        }
+        const int id = b ? c.m_solverBodyIdB : c.m_solverBodyIdA;
+        if (id >= 0) {
+            btSolverBody& sb = m_tmpSolverBodyPool[id];
+            if (b)
+                v += c.m_contactNormal2.dot(sb.internalGetDeltaLinearVelocity()) + c.m_relpos2CrossNormal.dot(sb.internalGetDeltaAngularVelocity());
+            else
+                v += c.m_contactNormal1.dot(sb.internalGetDeltaLinearVelocity()) + c.m_relpos1CrossNormal.dot(sb.internalGetDeltaAngularVelocity());
+        }
+        return v;
+    }
+    /// Adds `impulse` x the row's velocity response on one side: to the solver's dv and the body's
+    /// own delta (Bullet's applyDeltaVee and applyDeltaVeeMultiDof2), or to a rigid body.
+    void side_apply(const btMultiBodySolverConstraint& c, bool b, const side& s, btScalar impulse) {
+        btMultiBody* body = b ? c.m_multiBodyB : c.m_multiBodyA;
+        if (body) {
+            const btScalar* response = &m_data.m_deltaVelocitiesUnitImpulse[b ? c.m_jacBindex : c.m_jacAindex];
+            btScalar* dv = &m_data.m_deltaVelocities[b ? c.m_deltaVelBindex : c.m_deltaVelAindex];
+            // The body's delta has no mutable accessor; the body itself is not const.
+            btScalar* own = const_cast<btScalar*>(body->getDeltaVelocityVector());
+            for (int k = s.response.begin; k < s.response.end; ++k) {
+                const int i = idx_[static_cast<std::size_t>(k)];
+                dv[i] += response[i] * impulse;
+                own[i] += response[i] * impulse;
+            }
+            return;
+        }
+        const int id = b ? c.m_solverBodyIdB : c.m_solverBodyIdA;
+        if (id >= 0) {
+            btSolverBody& sb = m_tmpSolverBodyPool[id];
+            if (b) sb.internalApplyImpulse(c.m_contactNormal2 * sb.internalGetInvMass(), c.m_angularComponentB, impulse);
+            else sb.internalApplyImpulse(c.m_contactNormal1 * sb.internalGetInvMass(), c.m_angularComponentA, impulse);
+        }
+    }
+
+    /// Bullet's resolveSingleConstraintRowGeneric over the row's nonzeros.
+    btScalar resolve(btMultiBodySolverConstraint& c, const pattern& p) {
+        btScalar delta = c.m_rhs - btScalar(c.m_appliedImpulse) * c.m_cfm;
+        const btScalar va = side_velocity(c, false, p.a);
+        const btScalar vb = side_velocity(c, true, p.b);
+        delta -= va * c.m_jacDiagABInv;
+        delta -= vb * c.m_jacDiagABInv;
+        const btScalar sum = btScalar(c.m_appliedImpulse) + delta;
+        if (sum < c.m_lowerLimit) {
+            delta = c.m_lowerLimit - c.m_appliedImpulse;
+            c.m_appliedImpulse = c.m_lowerLimit;
+        } else if (sum > c.m_upperLimit) {
+            delta = c.m_upperLimit - c.m_appliedImpulse;
+            c.m_appliedImpulse = c.m_upperLimit;
+        } else {
+            c.m_appliedImpulse = sum;
+        }
+        side_apply(c, false, p.a, delta);
+        side_apply(c, true, p.b, delta);
+        return delta / c.m_jacDiagABInv;
+    }
+
+    /// Bullet's resolveConeFrictionConstraintRows (two friction directions clamped to the friction
+    /// circle) over the rows' nonzeros.
+    btScalar resolve_cone(btMultiBodySolverConstraint& c, const pattern& pc, btMultiBodySolverConstraint& d, const pattern& pd) {
+        btScalar delta_d = d.m_rhs - btScalar(d.m_appliedImpulse) * d.m_cfm;
+        {
+            const btScalar va = side_velocity(d, false, pd.a);
+            const btScalar vb = side_velocity(d, true, pd.b);
+            delta_d -= va * d.m_jacDiagABInv;
+            delta_d -= vb * d.m_jacDiagABInv;
+        }
+        const btScalar sum_d = btScalar(d.m_appliedImpulse) + delta_d;
+        btScalar delta_c = c.m_rhs - btScalar(c.m_appliedImpulse) * c.m_cfm;
+        {
+            const btScalar va = side_velocity(c, false, pc.a);
+            const btScalar vb = side_velocity(c, true, pc.b);
+            delta_c -= va * c.m_jacDiagABInv;
+            delta_c -= vb * c.m_jacDiagABInv;
+        }
+        const btScalar sum_c = btScalar(c.m_appliedImpulse) + delta_c;
+        if (sum_c * sum_c + sum_d * sum_d >= c.m_lowerLimit * d.m_lowerLimit) {
+            const btScalar angle = btAtan2(sum_c, sum_d);
+            const btScalar clip_c = btFabs(c.m_lowerLimit * btSin(angle));
+            const btScalar clip_d = btFabs(d.m_lowerLimit * btCos(angle));
+            if (sum_c < -clip_c) {
+                delta_c = -clip_c - c.m_appliedImpulse;
+                c.m_appliedImpulse = -clip_c;
+            } else if (sum_c > clip_c) {
+                delta_c = clip_c - c.m_appliedImpulse;
+                c.m_appliedImpulse = clip_c;
+            } else {
+                c.m_appliedImpulse = sum_c;
+            }
+            if (sum_d < -clip_d) {
+                delta_d = -clip_d - d.m_appliedImpulse;
+                d.m_appliedImpulse = -clip_d;
+            } else if (sum_d > clip_d) {
+                delta_d = clip_d - d.m_appliedImpulse;
+                d.m_appliedImpulse = clip_d;
+            } else {
+                d.m_appliedImpulse = sum_d;
+            }
+        } else {
+            c.m_appliedImpulse = sum_c;
+            d.m_appliedImpulse = sum_d;
+        }
+        side_apply(c, false, pc.a, delta_c);
+        side_apply(c, true, pc.b, delta_c);
+        side_apply(d, false, pd.a, delta_d);
+        side_apply(d, true, pd.b, delta_d);
+        return delta_c / c.m_jacDiagABInv + delta_d / d.m_jacDiagABInv;
+    }
+
+    bool sparse_ = true;
+    counts counts_;
+    std::vector<int> idx_;                ///< every row's nonzero positions, by span
+    std::vector<pattern> patterns_[5];    ///< per row of: joint rows, normal, friction, torsional, spinning
 };
 
 /// Bullet's multibody world with one shortcut, off unless a task turns it on
@@ -126,7 +446,8 @@ public:
         collision_config_ = std::make_unique<btDefaultCollisionConfiguration>(info);
         dispatcher_ = std::make_unique<btCollisionDispatcher>(collision_config_.get());
         broadphase_ = std::make_unique<btDbvtBroadphase>();
-        solver_ = std::make_unique<btMultiBodyConstraintSolver>();
+        solver_ = std::make_unique<sparse_row_solver>();
+        solver_->set_sparse(s.sparse_solve);
         world_ = std::make_unique<lean_collision_world>(dispatcher_.get(), broadphase_.get(), solver_.get(),
                                                         collision_config_.get());
         world_->setGravity(btVector3(0, 0, s.gravity_z));
@@ -193,6 +514,12 @@ public:
     void set_lean_collision(bool on) { world_->set_lean(on); }
     [[nodiscard]] bool lean_collision() const noexcept { return world_->lean(); }
 
+    /// The solver's iterations over each row's nonzeros (`sparse_row_solver`, the default) or over
+    /// every degree of freedom, as Bullet's: the same numbers either way.
+    void set_sparse_solve(bool on) noexcept { solver_->set_sparse(on); }
+    [[nodiscard]] bool sparse_solve() const noexcept { return solver_->sparse(); }
+    [[nodiscard]] sparse_row_solver& solver() noexcept { return *solver_; }
+
     /// One physics step of dt seconds (no Bullet sub-stepping: the task substeps itself).
     void step(double dt) { world_->stepSimulation(dt, 0, dt); }
 
@@ -227,7 +554,7 @@ private:
     std::unique_ptr<btDefaultCollisionConfiguration> collision_config_;
     std::unique_ptr<btCollisionDispatcher> dispatcher_;
     std::unique_ptr<btBroadphaseInterface> broadphase_;
-    std::unique_ptr<btMultiBodyConstraintSolver> solver_;
+    std::unique_ptr<sparse_row_solver> solver_;
     std::unique_ptr<lean_collision_world> world_;
     std::vector<std::unique_ptr<btCollisionShape>> shapes_;
     std::vector<std::unique_ptr<btMultiBody>> bodies_;
