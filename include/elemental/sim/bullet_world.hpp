@@ -178,6 +178,7 @@ protected:
 private:
     struct span {
         int begin = 0, end = 0; ///< positions idx_[begin..end)
+        int dense = 0;          ///< > 0: loop over all `dense` entries instead (Bullet's own loop)
     };
     struct side {
         span jac, response; ///< nonzeros of the jacobian and of the velocity response M^-1 J^T
@@ -196,21 +197,30 @@ private:
         }
     }
 
+    /// The nonzero positions of v[0..n), or, where more than two thirds are nonzero (a floating
+    /// base's responses), the whole range: an indexed loop over nearly every entry costs more
+    /// than Bullet's contiguous one, and both give the same numbers.
     span nonzeros(const btScalar* v, int n) {
         span s;
         s.begin = static_cast<int>(idx_.size());
         for (int i = 0; i < n; ++i)
             if (v[i] != 0) idx_.push_back(i); // a NaN counts as nonzero: it propagates as in Bullet
         s.end = static_cast<int>(idx_.size());
+        if (3 * (s.end - s.begin) > 2 * n) {
+            idx_.resize(static_cast<std::size_t>(s.begin));
+            s.end = s.begin;
+            s.dense = n;
+        }
         return s;
     }
+    [[nodiscard]] static int visits(const span& s) noexcept { return s.dense > 0 ? s.dense : s.end - s.begin; }
     side pattern_of(const btMultiBody* body, int at) {
         if (!body) return {};
         const int n = body->getNumDofs() + 6;
         side s;
         s.jac = nonzeros(&m_data.m_jacobians[at], n);
         s.response = nonzeros(&m_data.m_deltaVelocitiesUnitImpulse[at], n);
-        counts_.kept += static_cast<std::size_t>(s.jac.end - s.jac.begin + s.response.end - s.response.begin);
+        counts_.kept += static_cast<std::size_t>(visits(s.jac) + visits(s.response));
         counts_.total += 2 * static_cast<std::size_t>(n);
         return s;
     }
@@ -243,10 +253,13 @@ private:
         if (body) {
             const btScalar* jac = &m_data.m_jacobians[b ? c.m_jacBindex : c.m_jacAindex];
             const btScalar* dv = &m_data.m_deltaVelocities[b ? c.m_deltaVelBindex : c.m_deltaVelAindex];
-            for (int k = s.jac.begin; k < s.jac.end; ++k) {
-                const int i = idx_[static_cast<std::size_t>(k)];
-                v += jac[i] * dv[i];
-            }
+            if (s.jac.dense > 0)
+                for (int i = 0; i < s.jac.dense; ++i) v += jac[i] * dv[i];
+            else
+                for (int k = s.jac.begin; k < s.jac.end; ++k) {
+                    const int i = idx_[static_cast<std::size_t>(k)];
+                    v += jac[i] * dv[i];
+                }
             return v;
         }
         const int id = b ? c.m_solverBodyIdB : c.m_solverBodyIdA;
@@ -268,11 +281,17 @@ private:
             btScalar* dv = &m_data.m_deltaVelocities[b ? c.m_deltaVelBindex : c.m_deltaVelAindex];
             // The body's delta has no mutable accessor; the body itself is not const.
             btScalar* own = const_cast<btScalar*>(body->getDeltaVelocityVector());
-            for (int k = s.response.begin; k < s.response.end; ++k) {
-                const int i = idx_[static_cast<std::size_t>(k)];
-                dv[i] += response[i] * impulse;
-                own[i] += response[i] * impulse;
-            }
+            if (s.response.dense > 0)
+                for (int i = 0; i < s.response.dense; ++i) {
+                    dv[i] += response[i] * impulse;
+                    own[i] += response[i] * impulse;
+                }
+            else
+                for (int k = s.response.begin; k < s.response.end; ++k) {
+                    const int i = idx_[static_cast<std::size_t>(k)];
+                    dv[i] += response[i] * impulse;
+                    own[i] += response[i] * impulse;
+                }
             return;
         }
         const int id = b ? c.m_solverBodyIdB : c.m_solverBodyIdA;
