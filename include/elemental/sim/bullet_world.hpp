@@ -16,6 +16,7 @@
 #include <BulletDynamics/Featherstone/btMultiBodyJointMotor.h>
 #include <BulletDynamics/Featherstone/btMultiBodyLinkCollider.h>
 
+#include <array>
 #include <cmath>
 #include <cstddef>
 #include <memory>
@@ -116,66 +117,57 @@ protected:
             residual = btMax(residual, r * r);
             touched(normal[j]);
         }
-        btMultiBodyConstraintArray& friction = m_multiBodyFrictionContactConstraints;
+        if (!iterate) return residual;
         if ((info.m_solverMode & SOLVER_USE_2_FRICTION_DIRECTIONS) && (info.m_solverMode & SOLVER_DISABLE_IMPLICIT_CONE_FRICTION) == 0) {
-            btMultiBodyConstraintArray& spinning = m_multiBodySpinningFrictionContactConstraints;
-            for (int j = 0; j < spinning.size(); ++j) {
-                if (!iterate) continue;
-                btMultiBodySolverConstraint& c = spinning[j];
-                const btScalar total = normal[c.m_frictionIndex].m_appliedImpulse;
-                if (total > btScalar(0)) {
-                    c.m_lowerLimit = -(c.m_friction * total);
-                    c.m_upperLimit = c.m_friction * total;
-                    const btScalar r = resolve(c, patterns_[4][j]);
-                    residual = btMax(residual, r * r);
-                    touched(c);
-                }
-            }
-            btMultiBodyConstraintArray& torsional = m_multiBodyTorsionalFrictionContactConstraints;
-            for (int j = 0; j + 1 < torsional.size(); j += 2) { // pairs: the contact's two directions
-                if (!iterate) continue;
-                btMultiBodySolverConstraint& c = torsional[j];
-                btMultiBodySolverConstraint& d = torsional[j + 1];
-                const btScalar total = normal[c.m_frictionIndex].m_appliedImpulse;
-                if (total > btScalar(0) && c.m_frictionIndex == d.m_frictionIndex) {
-                    set_cone_limits(c, d, total);
-                    const btScalar r = resolve_cone(c, patterns_[3][j], d, patterns_[3][j + 1]);
-                    residual = btMax(residual, r * r);
-                    touched(c);
-                    touched(d);
-                }
-            }
-            for (int j = 0; j + 1 < friction.size(); j += 2) {
-                if (!iterate) continue;
-                btMultiBodySolverConstraint& c = friction[j];
-                btMultiBodySolverConstraint& d = friction[j + 1];
-                const btScalar total = normal[c.m_frictionIndex].m_appliedImpulse;
-                if (c.m_frictionIndex == d.m_frictionIndex) {
-                    set_cone_limits(c, d, total);
-                    const btScalar r = resolve_cone(c, patterns_[2][j], d, patterns_[2][j + 1]);
-                    residual = btMax(residual, r * r);
-                    touched(d);
-                    touched(c);
-                }
-            }
+            single_friction_rows(4, residual);
+            friction_pairs(3, true, residual);
+            friction_pairs(2, false, residual);
         } else {
-            for (int j = 0; j < friction.size(); ++j) {
-                if (!iterate) continue;
-                btMultiBodySolverConstraint& c = friction[j];
-                const btScalar total = normal[c.m_frictionIndex].m_appliedImpulse;
-                if (total > btScalar(0)) {
-                    c.m_lowerLimit = -(c.m_friction * total);
-                    c.m_upperLimit = c.m_friction * total;
-                    const btScalar r = resolve(c, patterns_[2][j]);
-                    residual = btMax(residual, r * r);
-                    touched(c);
-                }
-            }
+            single_friction_rows(2, residual);
         }
         return residual;
     }
 
 private:
+    /// Rows of kind k (2: friction, 4: spinning) bounded by +-friction x their contact's normal
+    /// impulse, each solved alone, skipped while that impulse is not positive (Bullet's order; the
+    /// residual is folded in row by row, as Bullet does).
+    void single_friction_rows(int k, btScalar& residual) {
+        btMultiBodyConstraintArray& r = rows(k);
+        for (int j = 0; j < r.size(); ++j) {
+            btMultiBodySolverConstraint& c = r[j];
+            const btScalar total = m_multiBodyNormalContactConstraints[c.m_frictionIndex].m_appliedImpulse;
+            if (total > btScalar(0)) {
+                c.m_lowerLimit = -(c.m_friction * total);
+                c.m_upperLimit = c.m_friction * total;
+                const btScalar res = resolve(c, patterns_[static_cast<std::size_t>(k)][static_cast<std::size_t>(j)]);
+                residual = btMax(residual, res * res);
+                touched(c);
+            }
+        }
+    }
+    /// Rows of kind k (2: friction, 3: torsional) in pairs, a contact's two directions, clamped to
+    /// the cone of their contact's normal impulse; torsional pairs only while that is positive.
+    void friction_pairs(int k, bool positive_only, btScalar& residual) {
+        btMultiBodyConstraintArray& r = rows(k);
+        const auto& pattern = patterns_[static_cast<std::size_t>(k)];
+        for (int j = 0; j + 1 < r.size(); j += 2) {
+            btMultiBodySolverConstraint& c = r[j];
+            btMultiBodySolverConstraint& d = r[j + 1];
+            const btScalar total = m_multiBodyNormalContactConstraints[c.m_frictionIndex].m_appliedImpulse;
+            if ((!positive_only || total > btScalar(0)) && c.m_frictionIndex == d.m_frictionIndex) {
+                c.m_lowerLimit = -(c.m_friction * total);
+                c.m_upperLimit = c.m_friction * total;
+                d.m_lowerLimit = -(d.m_friction * total);
+                d.m_upperLimit = d.m_friction * total;
+                const btScalar res = resolve_cone(c, pattern[static_cast<std::size_t>(j)], d, pattern[static_cast<std::size_t>(j) + 1]);
+                residual = btMax(residual, res * res);
+                touched(c);
+                touched(d);
+            }
+        }
+    }
+
     struct span {
         int begin = 0, end = 0; ///< positions idx_[begin..end)
         int dense = 0;          ///< > 0: loop over all `dense` entries instead (Bullet's own loop)
@@ -228,9 +220,9 @@ private:
         idx_.clear();
         for (int k = 0; k < 5; ++k) {
             btMultiBodyConstraintArray& r = rows(k);
-            patterns_[k].resize(static_cast<std::size_t>(r.size()));
+            patterns_[static_cast<std::size_t>(k)].resize(static_cast<std::size_t>(r.size()));
             for (int j = 0; j < r.size(); ++j)
-                patterns_[k][static_cast<std::size_t>(j)] = {pattern_of(r[j].m_multiBodyA, r[j].m_jacAindex),
+                patterns_[static_cast<std::size_t>(k)][static_cast<std::size_t>(j)] = {pattern_of(r[j].m_multiBodyA, r[j].m_jacAindex),
                                                              pattern_of(r[j].m_multiBodyB, r[j].m_jacBindex)};
         }
     }
@@ -238,12 +230,6 @@ private:
     static void touched(const btMultiBodySolverConstraint& c) {
         if (c.m_multiBodyA) c.m_multiBodyA->setPosUpdated(false);
         if (c.m_multiBodyB) c.m_multiBodyB->setPosUpdated(false);
-    }
-    static void set_cone_limits(btMultiBodySolverConstraint& c, btMultiBodySolverConstraint& d, btScalar total) {
-        c.m_lowerLimit = -(c.m_friction * total);
-        c.m_upperLimit = c.m_friction * total;
-        d.m_lowerLimit = -(d.m_friction * total);
-        d.m_upperLimit = d.m_friction * total;
     }
 
     /// J . dv on one side of a row: the multibody's nonzeros, or a rigid body's solver deltas.
@@ -379,7 +365,7 @@ private:
     bool sparse_ = true;
     counts counts_;
     std::vector<int> idx_;                ///< every row's nonzero positions, by span
-    std::vector<pattern> patterns_[5];    ///< per row of: joint rows, normal, friction, torsional, spinning
+    std::array<std::vector<pattern>, 5> patterns_;    ///< per row of: joint rows, normal, friction, torsional, spinning
 };
 
 /// Bullet's multibody world with one shortcut, off unless a task turns it on
