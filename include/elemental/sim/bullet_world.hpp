@@ -211,7 +211,10 @@ private:
         const int n = body->getNumDofs() + 6;
         side s;
         s.jac = nonzeros(&m_data.m_jacobians[at], n);
-        s.response = nonzeros(&m_data.m_deltaVelocitiesUnitImpulse[at], n);
+        // A free-floating body's response to any nonzero jacobian reaches every slot through the
+        // base: Bullet's loop, without looking.
+        if (!body->hasFixedBase() && visits(s.jac) > 0) s.response.dense = n;
+        else s.response = nonzeros(&m_data.m_deltaVelocitiesUnitImpulse[at], n);
         counts_.kept += static_cast<std::size_t>(visits(s.jac) + visits(s.response));
         counts_.total += 2 * static_cast<std::size_t>(n);
         return s;
