@@ -57,13 +57,14 @@ struct bullet_settings {
 /// the fixed base. After Bullet's own set-up of the rows, `index_rows` records each row's nonzero
 /// positions; the iterations then run Bullet's `solveSingleIteration` (the order of the rows and
 /// of the friction pairs, the cone clamp, the residual) with the products, sums and updates
-/// over those positions, in increasing order. Skipping a term is exact: a skipped product is
-/// +-0, a running sum that starts at +0 never becomes -0 (in round-to-nearest x + y is -0 only
-/// when both are), and adding +-0 to anything else leaves it unchanged; the same holds for the
-/// two velocity copies, which start at +0. So while every number is finite the steps are
-/// Bullet's to the bit (tests/bullet_world_test.cpp and every contact task's test compare whole
-/// rollouts); once a world has blown up (a NaN impulse), which values turn NaN can differ, which
-/// the tasks' blow-up check treats alike.
+/// over those positions, in increasing order (or, where a side is mostly nonzero, over all of
+/// them as Bullet does). Skipping a term is exact: a skipped product is +-0, a running sum that
+/// starts at +0 never becomes -0 (in round-to-nearest x + y is -0 only when both are), and adding
+/// +-0 to anything else leaves it unchanged; the same holds for the two velocity copies, which
+/// start at +0. So while every number is finite the steps are Bullet's to the bit
+/// (tests/bullet_world_test.cpp and every contact task's test compare whole rollouts); once a
+/// world has blown up (an infinite or NaN impulse) the slots that turn NaN can differ from
+/// Bullet's (vec_env ends an episode whose observation is not finite either way).
 class sparse_row_solver final : public btMultiBodyConstraintSolver {
 public:
     void set_sparse(bool on) noexcept { sparse_ = on; }
