@@ -292,77 +292,61 @@ private:
         }
     }
 
-    /// Bullet's resolveSingleConstraintRowGeneric over the row's nonzeros.
-    btScalar resolve(btMultiBodySolverConstraint& c, const pattern& p) {
+    /// The row's impulse change before clamping: rhs - impulse x cfm - (J . dv) x D on each side.
+    btScalar unclamped_delta(const btMultiBodySolverConstraint& c, const pattern& p) {
         btScalar delta = c.m_rhs - btScalar(c.m_appliedImpulse) * c.m_cfm;
         const btScalar va = side_velocity(c, false, p.a);
         const btScalar vb = side_velocity(c, true, p.b);
         delta -= va * c.m_jacDiagABInv;
         delta -= vb * c.m_jacDiagABInv;
-        const btScalar sum = btScalar(c.m_appliedImpulse) + delta;
-        if (sum < c.m_lowerLimit) {
-            delta = c.m_lowerLimit - c.m_appliedImpulse;
-            c.m_appliedImpulse = c.m_lowerLimit;
-        } else if (sum > c.m_upperLimit) {
-            delta = c.m_upperLimit - c.m_appliedImpulse;
-            c.m_appliedImpulse = c.m_upperLimit;
+        return delta;
+    }
+    /// Sets the row's impulse to `sum` clamped to [lower, upper]; returns the change applied.
+    static btScalar clamp_impulse(btMultiBodySolverConstraint& c, btScalar sum, btScalar lower, btScalar upper, btScalar delta) {
+        if (sum < lower) {
+            delta = lower - c.m_appliedImpulse;
+            c.m_appliedImpulse = lower;
+        } else if (sum > upper) {
+            delta = upper - c.m_appliedImpulse;
+            c.m_appliedImpulse = upper;
         } else {
             c.m_appliedImpulse = sum;
         }
+        return delta;
+    }
+    void apply_both_sides(const btMultiBodySolverConstraint& c, const pattern& p, btScalar delta) {
         side_apply(c, false, p.a, delta);
         side_apply(c, true, p.b, delta);
+    }
+
+    /// Bullet's resolveSingleConstraintRowGeneric over the row's nonzeros.
+    btScalar resolve(btMultiBodySolverConstraint& c, const pattern& p) {
+        btScalar delta = unclamped_delta(c, p);
+        const btScalar sum = btScalar(c.m_appliedImpulse) + delta;
+        delta = clamp_impulse(c, sum, c.m_lowerLimit, c.m_upperLimit, delta);
+        apply_both_sides(c, p, delta);
         return delta / c.m_jacDiagABInv;
     }
 
     /// Bullet's resolveConeFrictionConstraintRows (two friction directions clamped to the friction
-    /// circle) over the rows' nonzeros.
+    /// circle) over the rows' nonzeros; the second direction is computed first, as there.
     btScalar resolve_cone(btMultiBodySolverConstraint& c, const pattern& pc, btMultiBodySolverConstraint& d, const pattern& pd) {
-        btScalar delta_d = d.m_rhs - btScalar(d.m_appliedImpulse) * d.m_cfm;
-        {
-            const btScalar va = side_velocity(d, false, pd.a);
-            const btScalar vb = side_velocity(d, true, pd.b);
-            delta_d -= va * d.m_jacDiagABInv;
-            delta_d -= vb * d.m_jacDiagABInv;
-        }
+        btScalar delta_d = unclamped_delta(d, pd);
         const btScalar sum_d = btScalar(d.m_appliedImpulse) + delta_d;
-        btScalar delta_c = c.m_rhs - btScalar(c.m_appliedImpulse) * c.m_cfm;
-        {
-            const btScalar va = side_velocity(c, false, pc.a);
-            const btScalar vb = side_velocity(c, true, pc.b);
-            delta_c -= va * c.m_jacDiagABInv;
-            delta_c -= vb * c.m_jacDiagABInv;
-        }
+        btScalar delta_c = unclamped_delta(c, pc);
         const btScalar sum_c = btScalar(c.m_appliedImpulse) + delta_c;
         if (sum_c * sum_c + sum_d * sum_d >= c.m_lowerLimit * d.m_lowerLimit) {
             const btScalar angle = btAtan2(sum_c, sum_d);
             const btScalar clip_c = btFabs(c.m_lowerLimit * btSin(angle));
             const btScalar clip_d = btFabs(d.m_lowerLimit * btCos(angle));
-            if (sum_c < -clip_c) {
-                delta_c = -clip_c - c.m_appliedImpulse;
-                c.m_appliedImpulse = -clip_c;
-            } else if (sum_c > clip_c) {
-                delta_c = clip_c - c.m_appliedImpulse;
-                c.m_appliedImpulse = clip_c;
-            } else {
-                c.m_appliedImpulse = sum_c;
-            }
-            if (sum_d < -clip_d) {
-                delta_d = -clip_d - d.m_appliedImpulse;
-                d.m_appliedImpulse = -clip_d;
-            } else if (sum_d > clip_d) {
-                delta_d = clip_d - d.m_appliedImpulse;
-                d.m_appliedImpulse = clip_d;
-            } else {
-                d.m_appliedImpulse = sum_d;
-            }
+            delta_c = clamp_impulse(c, sum_c, -clip_c, clip_c, delta_c);
+            delta_d = clamp_impulse(d, sum_d, -clip_d, clip_d, delta_d);
         } else {
             c.m_appliedImpulse = sum_c;
             d.m_appliedImpulse = sum_d;
         }
-        side_apply(c, false, pc.a, delta_c);
-        side_apply(c, true, pc.b, delta_c);
-        side_apply(d, false, pd.a, delta_d);
-        side_apply(d, true, pd.b, delta_d);
+        apply_both_sides(c, pc, delta_c);
+        apply_both_sides(d, pd, delta_d);
         return delta_c / c.m_jacDiagABInv + delta_d / d.m_jacDiagABInv;
     }
 
