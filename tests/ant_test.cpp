@@ -437,12 +437,6 @@ TEST_CASE("the committed experts: forward running, and the reversed_obs expert i
 }
 
 TEST_CASE("sparse solver iterations: the same steps to the bit as Bullet's iterations") {
-    tasks::ant_config sparse, bullet;
-    bullet.physics.sparse_solve = false;
-    // bang-bang actions: limit rows and four feet on the ground
-    const auto r = testing::same_steps<tasks::ant>(sparse, bullet, 8, 11, 300, [](rng& g) { return uniform(g, -1.0f, 1.0f) < 0 ? -1.0f : 1.0f; });
-    CHECK(r.differing == 0);
-    CHECK(r.dones > 0);
-    CHECK(sparse.physics.sparse_solve);
-    CHECK_FALSE(tasks::ant_config::from_json({{"sparse_solve", false}}).physics.sparse_solve);
+    // Bang-bang actions: limit rows and four feet on the ground.
+    testing::check_sparse_solve<tasks::ant>(8, 11, 300, [](rng& g) { return uniform(g, -1.0f, 1.0f) < 0 ? -1.0f : 1.0f; });
 }

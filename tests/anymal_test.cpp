@@ -333,12 +333,6 @@ TEST_CASE("calibration: a uniform-random policy's success near the paper's Rando
 }
 
 TEST_CASE("sparse solver iterations: the same steps to the bit as Bullet's iterations") {
-    tasks::anymal_config sparse, bullet;
-    bullet.physics.sparse_solve = false;
-    // stumbling steps: feet, knees and the base on the ground
-    const auto r = testing::same_steps<tasks::anymal>(sparse, bullet, 4, 5, 300, [](rng& g) { return uniform(g, -3.0f, 3.0f); });
-    CHECK(r.differing == 0);
-    CHECK(r.dones > 0);
-    CHECK(sparse.physics.sparse_solve);
-    CHECK_FALSE(tasks::anymal_config::from_json({{"sparse_solve", false}}).physics.sparse_solve);
+    // Stumbling steps: feet, knees and the base on the ground.
+    testing::check_sparse_solve<tasks::anymal>(4, 5, 300, [](rng& g) { return uniform(g, -3.0f, 3.0f); });
 }

@@ -371,12 +371,6 @@ TEST_CASE("calibration: uniform random actions keep the ball about as long as in
 }
 
 TEST_CASE("sparse solver iterations: the same steps to the bit as Bullet's iterations") {
-    tasks::ballbalance_config sparse, bullet;
-    bullet.physics.sparse_solve = false;
-    // random knee motion: the ball rolls off and resets
-    const auto r = testing::same_steps<tasks::ballbalance>(sparse, bullet, 4, 9, 200, [](rng& g) { return uniform(g, -1.0f, 1.0f); });
-    CHECK(r.differing == 0);
-    CHECK(r.dones > 0);
-    CHECK(sparse.physics.sparse_solve);
-    CHECK_FALSE(tasks::ballbalance_config::from_json({{"sparse_solve", false}}).physics.sparse_solve);
+    // Random knee motion: the ball rolls off and resets.
+    testing::check_sparse_solve<tasks::ballbalance>(4, 9, 200, [](rng& g) { return uniform(g, -1.0f, 1.0f); });
 }

@@ -443,12 +443,6 @@ TEST_CASE("calibration: a uniform-random policy never opens the drawer (paper's 
 }
 
 TEST_CASE("sparse solver iterations: the same steps to the bit as Bullet's iterations") {
-    tasks::franka_cabinet_config sparse, bullet;
-    bullet.physics.sparse_solve = false;
-    // random arm motion past the 499-step timeout
-    const auto r = testing::same_steps<tasks::franka_cabinet>(sparse, bullet, 2, 7, 520, [](rng& g) { return uniform(g, -1.0f, 1.0f); });
-    CHECK(r.differing == 0);
-    CHECK(r.dones > 0);
-    CHECK(sparse.physics.sparse_solve);
-    CHECK_FALSE(tasks::franka_cabinet_config::from_json({{"sparse_solve", false}}).physics.sparse_solve);
+    // Random arm motion past the 499-step timeout.
+    testing::check_sparse_solve<tasks::franka_cabinet>(2, 7, 520, [](rng& g) { return uniform(g, -1.0f, 1.0f); });
 }

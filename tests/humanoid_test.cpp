@@ -464,12 +464,6 @@ TEST_CASE("config: defaults, overrides and bad values") {
 }
 
 TEST_CASE("sparse solver iterations: the same steps to the bit as Bullet's iterations") {
-    tasks::humanoid_config sparse, bullet;
-    bullet.physics.sparse_solve = false;
-    // bang-bang actions: falls, self-collision, limit and spring rows
-    const auto r = testing::same_steps<tasks::humanoid>(sparse, bullet, 4, 21, 150, [](rng& g) { return uniform(g, -1.0f, 1.0f) < 0 ? -1.0f : 1.0f; });
-    CHECK(r.differing == 0);
-    CHECK(r.dones > 0);
-    CHECK(sparse.physics.sparse_solve);
-    CHECK_FALSE(tasks::humanoid_config::from_json({{"sparse_solve", false}}).physics.sparse_solve);
+    // Bang-bang actions: falls, self-collision, limit and spring rows.
+    testing::check_sparse_solve<tasks::humanoid>(4, 21, 150, [](rng& g) { return uniform(g, -1.0f, 1.0f) < 0 ? -1.0f : 1.0f; });
 }

@@ -4,6 +4,8 @@
 #include <elemental/sim/vec_env.hpp>
 #include <elemental/util/rng.hpp>
 
+#include <doctest/doctest.h>
+
 #include <cstdint>
 
 namespace elemental::testing {
@@ -35,6 +37,20 @@ step_comparison same_steps(const typename W::config& a, const typename W::config
         for (int i = 0; i < worlds; ++i) r.dones += sa.done[static_cast<std::size_t>(i)] ? 1 : 0;
     }
     return r;
+}
+
+/// Task W's default configuration (the sparse solver iterations) against `task.sparse_solve` false
+/// (Bullet's iterations), by `same_steps`: every step the same, episodes ended along the way, the
+/// default on and the key read.
+template <class W, class Action>
+void check_sparse_solve(int worlds, std::uint64_t seed, int steps, Action action) {
+    typename W::config sparse, bullet;
+    bullet.physics.sparse_solve = false;
+    const auto r = same_steps<W>(sparse, bullet, worlds, seed, steps, action);
+    CHECK(r.differing == 0);
+    CHECK(r.dones > 0);
+    CHECK(sparse.physics.sparse_solve);
+    CHECK_FALSE(W::config::from_json({{"sparse_solve", false}}).physics.sparse_solve);
 }
 
 } // namespace elemental::testing

@@ -560,12 +560,6 @@ TEST_CASE("physics: a joint driven across its range stops at its limit") {
 }
 
 TEST_CASE("sparse solver iterations: the same steps to the bit as Bullet's iterations") {
-    tasks::shadow_hand_config sparse, bullet;
-    bullet.physics.sparse_solve = false;
-    // random targets: fingers and tendons on the block, falls and resets
-    const auto r = testing::same_steps<tasks::shadow_hand>(sparse, bullet, 4, 3, 150, [](rng& g) { return uniform(g, -1.0f, 1.0f); });
-    CHECK(r.differing == 0);
-    CHECK(r.dones > 0);
-    CHECK(sparse.physics.sparse_solve);
-    CHECK_FALSE(tasks::shadow_hand_config::from_json({{"sparse_solve", false}}).physics.sparse_solve);
+    // Random targets: fingers and tendons on the block, falls and resets.
+    testing::check_sparse_solve<tasks::shadow_hand>(4, 3, 150, [](rng& g) { return uniform(g, -1.0f, 1.0f); });
 }
